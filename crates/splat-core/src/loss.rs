@@ -1,0 +1,1 @@
+//! Losses of the appearance constraint (eq. 3).

@@ -1,0 +1,380 @@
+//! The renderer π[G] (eq. 1–2): options, outputs, and the forward driver.
+
+use rayon::prelude::*;
+
+use crate::bin::{Bins, TILE, TileGrid, bin, split_lengths};
+use crate::project::{Footprint, ProjCamera, Splat, footprint, project_gaussian};
+use crate::rasterize::{ALPHA_MAX, TILE_PIXELS, TileState, TopK, blend_tile};
+use crate::{Camera, DepthImage, Error, GaussianCloud, Image, Mask, PixelRect, Result, RgbImage};
+
+/// Most contributors per pixel that [`RenderOptions::top_k`] may ask for.
+pub const MAX_TOP_K: usize = 16;
+
+/// How to render a view.
+#[derive(Clone, Copy, Debug)]
+pub struct RenderOptions<'a> {
+    /// Colour behind the Gaussians, blended with the final transmittance.
+    pub background: [f32; 3],
+    /// Gaussians whose centre has camera z ≤ `near_m` are culled.
+    pub near_m: f32,
+    /// Gaussians whose centre has camera z ≥ `far_m` are culled.
+    pub far_m: f32,
+    /// Render only this sub-rectangle of the image (outputs are its size); `None` = whole image.
+    pub region: Option<PixelRect>,
+    /// Render only pixels where this full-image mask is true; others are left at zero and get no
+    /// gradient. Tiles without a selected pixel cost nothing.
+    pub mask: Option<&'a Mask>,
+    /// Also return the `top_k` largest blend weights α_i T_i per pixel (for eq. 15), 0 = off.
+    pub top_k: usize,
+    /// Smallest α that is blended (3DGS: 1/255). Lowering it widens footprints; gradient
+    /// checks lower it so the cut-off's jump does not swamp finite differences.
+    pub min_alpha: f32,
+}
+
+impl Default for RenderOptions<'_> {
+    fn default() -> Self {
+        Self {
+            background: [0.0; 3],
+            near_m: 0.01,
+            far_m: 1e4,
+            region: None,
+            mask: None,
+            top_k: 0,
+            min_alpha: crate::project::DEFAULT_MIN_ALPHA,
+        }
+    }
+}
+
+/// The heaviest contributors of each pixel: `k` (Gaussian index, blend weight α_i T_i) pairs
+/// per pixel, heaviest first; unused slots hold index [`u32::MAX`] and weight 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contributors {
+    /// Slots per pixel.
+    pub k: usize,
+    /// Row-major, `k` per pixel.
+    pub ids: Vec<u32>,
+    /// Row-major, `k` per pixel.
+    pub weights: Vec<f32>,
+    width: u32,
+}
+
+impl Contributors {
+    /// The (index, weight) pairs of pixel `(x, y)` of the rendered region, heaviest first.
+    pub fn pixel(&self, x: u32, y: u32) -> impl Iterator<Item = (u32, f32)> + '_ {
+        let i = (y as usize * self.width as usize + x as usize) * self.k;
+        self.ids[i..i + self.k]
+            .iter()
+            .zip(&self.weights[i..i + self.k])
+            .filter(|(id, _)| **id != u32::MAX)
+            .map(|(id, w)| (*id, *w))
+    }
+}
+
+/// Work counters of a render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RenderStats {
+    /// Gaussians that survived culling.
+    pub visible: usize,
+    /// (Gaussian, tile) pairs.
+    pub intersections: usize,
+    /// (pixel, Gaussian) evaluations of the blend loop.
+    pub fragments: u64,
+}
+
+/// A rendered view, and what its backward pass needs.
+#[derive(Clone, Debug)]
+pub struct Render {
+    /// Colour c_p (eq. 2) plus T_N·background.
+    pub color: RgbImage,
+    /// Depth d_p = Σ d_i α_i T_i exactly as eq. 2 (not normalised).
+    pub depth: DepthImage,
+    /// Accumulated alpha Σ α_i T_i = 1 − T_N.
+    pub alpha: Image<f32>,
+    /// Top-K contributors when [`RenderOptions::top_k`] > 0.
+    pub contributors: Option<Contributors>,
+    /// Work counters.
+    pub stats: RenderStats,
+    pub(crate) state: ForwardState,
+}
+
+/// What the backward pass reuses from the forward pass.
+#[derive(Clone, Debug)]
+pub(crate) struct ForwardState {
+    pub cam: ProjCamera,
+    pub grid: TileGrid,
+    pub background: [f32; 3],
+    pub n_gaussians: usize,
+    pub splats: Vec<Splat>,
+    pub footprints: Vec<Footprint>,
+    pub bins: Bins,
+    /// Tile-major, 256 per tile.
+    pub t_final: Vec<f32>,
+    pub last: Vec<u32>,
+}
+
+impl Render {
+    /// Expected depth d_p / (1 − T_N) where alpha > `min_alpha`, else 0.
+    pub fn normalized_depth(&self, min_alpha: f32) -> DepthImage {
+        let data = self
+            .depth
+            .as_slice()
+            .iter()
+            .zip(self.alpha.as_slice())
+            .map(|(&d, &a)| if a > min_alpha { d / a } else { 0.0 })
+            .collect();
+        Image::from_vec(self.depth.width(), self.depth.height(), data)
+            .expect("same size as the depth image")
+    }
+}
+
+fn invalid(reason: String) -> Error {
+    Error::InvalidOption { reason }
+}
+
+/// Validates inputs and returns the region to render.
+fn check_inputs(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> Result<PixelRect> {
+    cloud.validate()?;
+    if cloud.sh_degree() != 0 {
+        return Err(Error::Unsupported {
+            reason: format!(
+                "rendering SH degree {} (this renderer evaluates degree 0; \
+                 truncate the cloud's sh_rest to render it view-independently)",
+                cloud.sh_degree()
+            ),
+        });
+    }
+    let k = camera.intrinsics;
+    crate::Intrinsics::try_new(k.fx, k.fy, k.cx, k.cy, k.width, k.height)?;
+    if !camera.camera_from_world.is_finite() {
+        return Err(Error::InvalidPose {
+            reason: "camera_from_world has non-finite entries".into(),
+        });
+    }
+    if !(opts.near_m > 0.0 && opts.far_m > opts.near_m) {
+        return Err(invalid(format!(
+            "need 0 < near_m < far_m (near_m {}, far_m {})",
+            opts.near_m, opts.far_m
+        )));
+    }
+    if !opts.background.iter().all(|c| c.is_finite()) {
+        return Err(invalid("background colour must be finite".into()));
+    }
+    if !(opts.min_alpha > 0.0 && opts.min_alpha < ALPHA_MAX) {
+        return Err(invalid(format!(
+            "min_alpha {} must lie in (0, {ALPHA_MAX})",
+            opts.min_alpha
+        )));
+    }
+    if opts.top_k > MAX_TOP_K {
+        return Err(invalid(format!("top_k {} exceeds {MAX_TOP_K}", opts.top_k)));
+    }
+    let region = opts.region.unwrap_or(PixelRect::full(k.width, k.height));
+    if !region.fits_in(k.width, k.height) {
+        return Err(invalid(format!(
+            "region {region:?} is empty or outside the {}×{} image",
+            k.width, k.height
+        )));
+    }
+    if let Some(mask) = opts.mask {
+        mask.check_size("render mask", k.width, k.height)?;
+    }
+    Ok(region)
+}
+
+/// Renders colour, depth and alpha of `cloud` seen by `camera` (eq. 1–2).
+///
+/// # Errors
+/// [`Error::SizeMismatch`] for inconsistent cloud arrays or a mask of the wrong size,
+/// [`Error::Unsupported`] for SH degree > 0, [`Error::InvalidIntrinsics`] /
+/// [`Error::InvalidPose`] for a bad camera, [`Error::InvalidOption`] for bad options.
+/// Non-finite or degenerate Gaussians are not errors: they are culled.
+pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> Result<Render> {
+    let region = check_inputs(cloud, camera, opts)?;
+    let cam = ProjCamera::new(camera, opts.near_m, opts.far_m, opts.min_alpha);
+    let grid = TileGrid::new(region);
+
+    let (splats, footprints): (Vec<Splat>, Vec<Footprint>) = (0..cloud.len())
+        .into_par_iter()
+        .map(|i| {
+            project_gaussian(
+                &cam,
+                cloud.means[i],
+                cloud.log_scales[i],
+                cloud.rotations[i],
+                cloud.opacity_logits[i],
+                cloud.sh_dc[i],
+            )
+            .map_or((Splat::default(), Footprint::EMPTY), |p| {
+                (p.splat, footprint(&p, region, opts.min_alpha))
+            })
+        })
+        .unzip();
+    let depths: Vec<f32> = splats.iter().map(|s| s.depth).collect();
+
+    let pixel_selected = |x: i32, y: i32| {
+        let inside = x < (region.x + region.width) as i32 && y < (region.y + region.height) as i32;
+        inside && opts.mask.is_none_or(|m| *m.get(x as u32, y as u32))
+    };
+    let active: Option<Vec<bool>> = opts.mask.map(|_| {
+        (0..grid.len())
+            .into_par_iter()
+            .map(|t| {
+                let (ox, oy) = grid.origin(t);
+                (0..TILE_PIXELS)
+                    .any(|p| pixel_selected(ox + (p % TILE) as i32, oy + (p / TILE) as i32))
+            })
+            .collect()
+    });
+    let bins = bin(&grid, &footprints, &depths, active.as_deref());
+
+    let n_tiles = grid.len();
+    let k = opts.top_k;
+    let mut color = vec![[0.0f32; 3]; n_tiles * TILE_PIXELS];
+    let mut depth = vec![0.0f32; n_tiles * TILE_PIXELS];
+    let mut t_final = vec![1.0f32; n_tiles * TILE_PIXELS];
+    let mut last = vec![0u32; n_tiles * TILE_PIXELS];
+    let mut top_ids = vec![u32::MAX; n_tiles * TILE_PIXELS * k];
+    let mut top_w = vec![0.0f32; n_tiles * TILE_PIXELS * k];
+    let top_chunk = (TILE_PIXELS * k).max(1);
+    let mut top_ids_chunks: Vec<&mut [u32]> = if k > 0 {
+        top_ids.chunks_mut(top_chunk).collect()
+    } else {
+        (0..n_tiles).map(|_| &mut [][..]).collect()
+    };
+    let mut top_w_chunks: Vec<&mut [f32]> = if k > 0 {
+        top_w.chunks_mut(top_chunk).collect()
+    } else {
+        (0..n_tiles).map(|_| &mut [][..]).collect()
+    };
+
+    let fragments: u64 = color
+        .par_chunks_mut(TILE_PIXELS)
+        .zip(depth.par_chunks_mut(TILE_PIXELS))
+        .zip(t_final.par_chunks_mut(TILE_PIXELS))
+        .zip(last.par_chunks_mut(TILE_PIXELS))
+        .zip(
+            top_ids_chunks
+                .par_iter_mut()
+                .zip(top_w_chunks.par_iter_mut()),
+        )
+        .enumerate()
+        .map(
+            |(t, ((((color, depth), t_out), last_out), (ids_out, w_out)))| {
+                let origin = grid.origin(t);
+                let (start, end) = bins.ranges[t];
+                let mut st =
+                    TileState::new(|c, r| pixel_selected(origin.0 + c as i32, origin.1 + r as i32));
+                if st.n_alive == 0 {
+                    return 0;
+                }
+                let top = (k > 0).then(|| TopK {
+                    k,
+                    ids: &mut **ids_out,
+                    weights: &mut **w_out,
+                });
+                let frags = blend_tile(
+                    &mut st,
+                    origin,
+                    &bins.ids[start..end],
+                    &splats,
+                    &footprints,
+                    opts.min_alpha,
+                    top,
+                );
+                for p in 0..TILE_PIXELS {
+                    let (r, c) = (p / TILE, p % TILE);
+                    let tn = st.t[r][c];
+                    color[p] =
+                        std::array::from_fn(|ch| st.color[ch][r][c] + tn * opts.background[ch]);
+                    depth[p] = st.depth[r][c];
+                    t_out[p] = tn;
+                    last_out[p] = st.last[r][c];
+                }
+                frags
+            },
+        )
+        .sum();
+    drop(top_ids_chunks);
+    drop(top_w_chunks);
+
+    // Tile-major → row-major images of the region; unselected pixels stay zero.
+    let selected = |j: usize| {
+        let (x, y) = grid.origin(j / TILE_PIXELS);
+        let p = j % TILE_PIXELS;
+        pixel_selected(x + (p % TILE) as i32, y + (p / TILE) as i32)
+    };
+    let alpha = gather(&grid, 0.0, |j| selected(j).then(|| 1.0 - t_final[j]));
+    let depth_img = gather(&grid, 0.0, |j| selected(j).then(|| depth[j]));
+    let color_img = gather(&grid, [0.0; 3], |j| selected(j).then(|| color[j]));
+    let contributors = (k > 0).then(|| {
+        let n = region.width as usize * region.height as usize;
+        let mut ids = vec![u32::MAX; n * k];
+        let mut weights = vec![0.0; n * k];
+        for i in 0..n {
+            if let Some(j) = tile_major_index(&grid, i) {
+                ids[i * k..(i + 1) * k].copy_from_slice(&top_ids[j * k..(j + 1) * k]);
+                weights[i * k..(i + 1) * k].copy_from_slice(&top_w[j * k..(j + 1) * k]);
+            }
+        }
+        Contributors {
+            k,
+            ids,
+            weights,
+            width: region.width,
+        }
+    });
+
+    let visible = footprints.iter().filter(|f| !f.is_empty()).count();
+    Ok(Render {
+        color: color_img,
+        depth: depth_img,
+        alpha,
+        contributors,
+        stats: RenderStats {
+            visible,
+            intersections: bins.ids.len(),
+            fragments,
+        },
+        state: ForwardState {
+            cam,
+            grid,
+            background: opts.background,
+            n_gaussians: cloud.len(),
+            splats,
+            footprints,
+            bins,
+            t_final,
+            last,
+        },
+    })
+}
+
+/// A region-sized image whose pixel `i` is `f(tile-major index of i)`, or `zero` for `None`.
+fn gather<T: Copy + Send + Sync>(
+    grid: &TileGrid,
+    zero: T,
+    f: impl Fn(usize) -> Option<T> + Sync,
+) -> Image<T> {
+    let (w, h) = (grid.region.width, grid.region.height);
+    let data = (0..w as usize * h as usize)
+        .into_par_iter()
+        .map(|i| tile_major_index(grid, i).and_then(&f).unwrap_or(zero))
+        .collect();
+    Image::from_vec(w, h, data).expect("region-sized")
+}
+
+/// Tile-major index of row-major region pixel `i`.
+pub(crate) fn tile_major_index(grid: &TileGrid, i: usize) -> Option<usize> {
+    let w = grid.region.width as usize;
+    let (x, y) = (i % w, i / w);
+    if y >= grid.region.height as usize {
+        return None;
+    }
+    let t = (y / TILE) * grid.tiles_x + x / TILE;
+    Some(t * TILE_PIXELS + (y % TILE) * TILE + x % TILE)
+}
+
+/// Splits per-intersection storage into one slice per tile.
+pub(crate) fn per_tile<'a, T>(bins: &Bins, data: &'a mut [T]) -> Vec<&'a mut [T]> {
+    split_lengths(data, bins.ranges.iter().map(|r| r.1 - r.0))
+}
