@@ -8,19 +8,21 @@
 /// relative error below 2·10⁻⁷.
 #[inline(always)]
 pub(crate) fn exp_nonpositive(x: f32) -> f32 {
-    // exp(x) = 2^n · 2^f with n = round(x·log2 e) and f ∈ [−½, ½].
-    let y = x.max(-87.0).min(0.0) * std::f32::consts::LOG2_E;
-    let n = (y + 0.5).floor();
-    let f = y - n;
-    // Taylor series of 2^f = e^(f ln 2) to degree 7: truncation error < 2e-8 on [−½, ½].
-    const C1: f32 = std::f32::consts::LN_2;
-    const C2: f32 = C1 * C1 / 2.0;
-    const C3: f32 = C2 * C1 / 3.0;
-    const C4: f32 = C3 * C1 / 4.0;
-    const C5: f32 = C4 * C1 / 5.0;
-    const C6: f32 = C5 * C1 / 6.0;
-    const C7: f32 = C6 * C1 / 7.0;
-    let p = 1.0 + f * (C1 + f * (C2 + f * (C3 + f * (C4 + f * (C5 + f * (C6 + f * C7))))));
+    // exp(x) = 2^n · e^r with n = round(x·log2 e) and r = x − n·ln 2 ∈ [−ln2/2, ln2/2].
+    // ln 2 is split in two (Cody–Waite) so n·LN2_HI is exact and r keeps full precision.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.max(-87.0).min(0.0);
+    let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
+    let r = x - n * LN2_HI - n * LN2_LO;
+    // Taylor series of e^r to degree 7: truncation error < 10⁻⁸ for |r| ≤ ln2/2.
+    const C2: f32 = 1.0 / 2.0;
+    const C3: f32 = 1.0 / 6.0;
+    const C4: f32 = 1.0 / 24.0;
+    const C5: f32 = 1.0 / 120.0;
+    const C6: f32 = 1.0 / 720.0;
+    const C7: f32 = 1.0 / 5040.0;
+    let p = 1.0 + r * (1.0 + r * (C2 + r * (C3 + r * (C4 + r * (C5 + r * (C6 + r * C7))))));
     // n ∈ [−126, 0], so 2^n is a normal float built straight from its exponent bits.
     let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
     p * scale

@@ -1,1 +1,396 @@
-//! Losses of the appearance constraint (eq. 3).
+//! Losses of the appearance constraint (eq. 3), each returning its value and its gradient with
+//! respect to the rendered image.
+//!
+//! - [`l1`]: mean absolute colour error.
+//! - [`ssim`]: mean SSIM with the 11×11 Gaussian window (σ = 1.5) and zero padding of 3DGS.
+//! - [`photometric`]: L_P = λ·L1 + (1 − λ)·(1 − SSIM) (eq. 3).
+//! - [`depth_l1`]: L_D, mean absolute depth error over pixels with a valid observation.
+//!
+//! Means are taken over the selected pixels (all, or those of a mask) and, for colour, the
+//! three channels.
+
+use rayon::prelude::*;
+
+use crate::{DepthImage, Error, Image, Mask, Result, RgbImage};
+
+/// Weight of the L1 term in L_P. The paper leaves λ open; 0.8 is 3DGS's and Gaussian-SLAM's.
+pub const DEFAULT_LAMBDA_L1: f32 = 0.8;
+/// λ_P of the paper (§VII-A3): weight of L_P in λ_P·L_P + λ_D·L_D.
+pub const DEFAULT_LAMBDA_P: f32 = 0.6;
+/// λ_D of the paper (§VII-A3): weight of L_D.
+pub const DEFAULT_LAMBDA_D: f32 = 0.4;
+
+const SSIM_C1: f32 = 0.01 * 0.01;
+const SSIM_C2: f32 = 0.03 * 0.03;
+const WINDOW_RADIUS: usize = 5;
+const WINDOW_SIGMA: f32 = 1.5;
+
+/// A loss value and its gradient with respect to the rendered image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Loss<G> {
+    /// The loss (for SSIM: the similarity itself).
+    pub value: f64,
+    /// d value / d rendered image.
+    pub grad: G,
+    /// Pixels the mean was taken over; 0 means nothing was compared.
+    pub pixels: usize,
+}
+
+fn check_pair<A, B>(
+    what: &str,
+    rendered: &Image<A>,
+    target: &Image<B>,
+    mask: Option<&Mask>,
+) -> Result<()> {
+    let (w, h) = rendered.size();
+    target.check_size(&format!("{what}: target"), w, h)?;
+    if let Some(m) = mask {
+        m.check_size(&format!("{what}: mask"), w, h)?;
+    }
+    Ok(())
+}
+
+fn selected(mask: Option<&Mask>, i: usize) -> bool {
+    mask.is_none_or(|m| m.as_slice()[i])
+}
+
+/// Mean |rendered − target| over selected pixels and channels.
+///
+/// # Errors
+/// [`Error::SizeMismatch`] when the images or mask differ in size.
+pub fn l1(rendered: &RgbImage, target: &RgbImage, mask: Option<&Mask>) -> Result<Loss<RgbImage>> {
+    check_pair("l1", rendered, target, mask)?;
+    let n = (0..rendered.as_slice().len())
+        .filter(|&i| selected(mask, i))
+        .count();
+    let scale = if n > 0 { 1.0 / (3 * n) as f32 } else { 0.0 };
+    let mut sum = 0.0f64;
+    let grad: Vec<[f32; 3]> = rendered
+        .as_slice()
+        .iter()
+        .zip(target.as_slice())
+        .enumerate()
+        .map(|(i, (r, t))| {
+            if !selected(mask, i) {
+                return [0.0; 3];
+            }
+            std::array::from_fn(|c| {
+                let d = r[c] - t[c];
+                sum += f64::from(d.abs());
+                sign(d) * scale
+            })
+        })
+        .collect();
+    Ok(Loss {
+        value: sum * f64::from(scale),
+        grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
+        pixels: n,
+    })
+}
+
+fn sign(d: f32) -> f32 {
+    if d > 0.0 {
+        1.0
+    } else if d < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Mean |rendered − observed| over pixels whose observed depth is valid (> 0 and finite) and
+/// selected by `mask`.
+///
+/// # Errors
+/// [`Error::SizeMismatch`] when the images or mask differ in size.
+pub fn depth_l1(
+    rendered: &DepthImage,
+    observed: &DepthImage,
+    mask: Option<&Mask>,
+) -> Result<Loss<DepthImage>> {
+    check_pair("depth_l1", rendered, observed, mask)?;
+    let valid = |i: usize| {
+        let o = observed.as_slice()[i];
+        o > 0.0 && o.is_finite() && selected(mask, i)
+    };
+    let n = (0..observed.as_slice().len()).filter(|&i| valid(i)).count();
+    let scale = if n > 0 { 1.0 / n as f32 } else { 0.0 };
+    let mut sum = 0.0f64;
+    let grad = (0..observed.as_slice().len())
+        .map(|i| {
+            if !valid(i) {
+                return 0.0;
+            }
+            let d = rendered.as_slice()[i] - observed.as_slice()[i];
+            sum += f64::from(d.abs());
+            sign(d) * scale
+        })
+        .collect();
+    Ok(Loss {
+        value: sum * f64::from(scale),
+        grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
+        pixels: n,
+    })
+}
+
+/// L_P = λ·L1 + (1 − λ)·(1 − SSIM) (eq. 3); `lambda_l1` is λ ([`DEFAULT_LAMBDA_L1`]).
+///
+/// # Errors
+/// [`Error::SizeMismatch`] when the images or mask differ in size, [`Error::InvalidOption`]
+/// when λ is outside [0, 1].
+pub fn photometric(
+    rendered: &RgbImage,
+    target: &RgbImage,
+    lambda_l1: f32,
+    mask: Option<&Mask>,
+) -> Result<Loss<RgbImage>> {
+    if !(0.0..=1.0).contains(&lambda_l1) {
+        return Err(Error::InvalidOption {
+            reason: format!("photometric λ {lambda_l1} outside [0, 1]"),
+        });
+    }
+    let l = l1(rendered, target, mask)?;
+    let s = ssim(rendered, target, mask)?;
+    let (a, b) = (lambda_l1, 1.0 - lambda_l1);
+    let grad = l
+        .grad
+        .as_slice()
+        .iter()
+        .zip(s.grad.as_slice())
+        .map(|(gl, gs)| std::array::from_fn(|c| a * gl[c] - b * gs[c]))
+        .collect();
+    Ok(Loss {
+        value: f64::from(a) * l.value + f64::from(b) * (1.0 - s.value),
+        grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
+        pixels: l.pixels,
+    })
+}
+
+/// The normalised 1D Gaussian window.
+fn window() -> [f32; 2 * WINDOW_RADIUS + 1] {
+    let mut w: [f32; 2 * WINDOW_RADIUS + 1] = std::array::from_fn(|i| {
+        let x = i as f32 - WINDOW_RADIUS as f32;
+        (-x * x / (2.0 * WINDOW_SIGMA * WINDOW_SIGMA)).exp()
+    });
+    let sum: f32 = w.iter().sum();
+    w.iter_mut().for_each(|v| *v /= sum);
+    w
+}
+
+/// "Same" separable Gaussian filtering with zero padding. The window is symmetric, so this is
+/// also the adjoint of itself, which the SSIM gradient relies on.
+fn blur(src: &[f32], width: usize, height: usize) -> Vec<f32> {
+    let w = window();
+    let r = WINDOW_RADIUS as isize;
+    let mut tmp = vec![0.0f32; src.len()];
+    tmp.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        let s = &src[y * width..(y + 1) * width];
+        for (x, out) in row.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for k in -r..=r {
+                let xx = x as isize + k;
+                if xx >= 0 && (xx as usize) < width {
+                    acc += w[(k + r) as usize] * s[xx as usize];
+                }
+            }
+            *out = acc;
+        }
+    });
+    let mut dst = vec![0.0f32; src.len()];
+    dst.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        for k in -r..=r {
+            let yy = y as isize + k;
+            if yy < 0 || yy as usize >= height {
+                continue;
+            }
+            let wk = w[(k + r) as usize];
+            let s = &tmp[yy as usize * width..(yy as usize + 1) * width];
+            for (o, v) in row.iter_mut().zip(s) {
+                *o += wk * v;
+            }
+        }
+    });
+    dst
+}
+
+/// Mean SSIM(rendered, target) over selected pixels and channels, and its gradient with
+/// respect to `rendered`.
+///
+/// # Errors
+/// [`Error::SizeMismatch`] when the images or mask differ in size.
+pub fn ssim(rendered: &RgbImage, target: &RgbImage, mask: Option<&Mask>) -> Result<Loss<RgbImage>> {
+    check_pair("ssim", rendered, target, mask)?;
+    let (w, h) = (rendered.width() as usize, rendered.height() as usize);
+    let n_px = w * h;
+    let n = (0..n_px).filter(|&i| selected(mask, i)).count();
+    let g = if n > 0 { 1.0 / (3 * n) as f32 } else { 0.0 };
+    let mut value = 0.0f64;
+    let mut grad = vec![[0.0f32; 3]; n_px];
+    for c in 0..3 {
+        let x: Vec<f32> = rendered.as_slice().iter().map(|p| p[c]).collect();
+        let y: Vec<f32> = target.as_slice().iter().map(|p| p[c]).collect();
+        let mu_x = blur(&x, w, h);
+        let mu_y = blur(&y, w, h);
+        let xx = blur(&x.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
+        let yy = blur(&y.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
+        let xy = blur(
+            &x.iter().zip(&y).map(|(a, b)| a * b).collect::<Vec<_>>(),
+            w,
+            h,
+        );
+        // Per pixel: SSIM and its partials with respect to the filtered maps
+        // m1 = G*x, m2 = G*x², m3 = G*(x·y).
+        let mut d1 = vec![0.0f32; n_px];
+        let mut d2 = vec![0.0f32; n_px];
+        let mut d3 = vec![0.0f32; n_px];
+        for i in 0..n_px {
+            if !selected(mask, i) {
+                continue;
+            }
+            let (mx, my) = (mu_x[i], mu_y[i]);
+            let sxx = xx[i] - mx * mx;
+            let syy = yy[i] - my * my;
+            let sxy = xy[i] - mx * my;
+            let a = 2.0 * mx * my + SSIM_C1;
+            let b = 2.0 * sxy + SSIM_C2;
+            let cc = mx * mx + my * my + SSIM_C1;
+            let d = sxx + syy + SSIM_C2;
+            let s = a * b / (cc * d);
+            value += f64::from(s);
+            let ds_dmx = 2.0 * my * b / (cc * d) - s * 2.0 * mx / cc;
+            let ds_dsxx = -s / d;
+            let ds_dsxy = 2.0 * a / (cc * d);
+            d1[i] = g * (ds_dmx - 2.0 * mx * ds_dsxx - my * ds_dsxy);
+            d2[i] = g * ds_dsxx;
+            d3[i] = g * ds_dsxy;
+        }
+        let (b1, b2, b3) = (blur(&d1, w, h), blur(&d2, w, h), blur(&d3, w, h));
+        for i in 0..n_px {
+            grad[i][c] = b1[i] + 2.0 * x[i] * b2[i] + y[i] * b3[i];
+        }
+    }
+    Ok(Loss {
+        value: value * f64::from(g),
+        grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
+        pixels: n,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_rgb(w: u32, h: u32, seed: u64) -> RgbImage {
+        // A small LCG keeps the unit tests free of dependencies.
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32
+        };
+        Image::from_vec(w, h, (0..w * h).map(|_| [next(), next(), next()]).collect()).unwrap()
+    }
+
+    /// SSIM evaluated straight from its definition, with 2D window sums.
+    fn naive_ssim(x: &RgbImage, y: &RgbImage) -> f64 {
+        let win = window();
+        let (w, h) = (x.width() as isize, x.height() as isize);
+        let r = WINDOW_RADIUS as isize;
+        let mut total = 0.0f64;
+        for c in 0..3 {
+            for py in 0..h {
+                for px in 0..w {
+                    let mut m = [0.0f64; 5];
+                    for dy in -r..=r {
+                        for dx in -r..=r {
+                            let (qx, qy) = (px + dx, py + dy);
+                            if qx < 0 || qy < 0 || qx >= w || qy >= h {
+                                continue;
+                            }
+                            let wt = f64::from(win[(dx + r) as usize] * win[(dy + r) as usize]);
+                            let a = f64::from(x.get(qx as u32, qy as u32)[c]);
+                            let b = f64::from(y.get(qx as u32, qy as u32)[c]);
+                            m[0] += wt * a;
+                            m[1] += wt * b;
+                            m[2] += wt * a * a;
+                            m[3] += wt * b * b;
+                            m[4] += wt * a * b;
+                        }
+                    }
+                    let (c1, c2) = (f64::from(SSIM_C1), f64::from(SSIM_C2));
+                    let sxx = m[2] - m[0] * m[0];
+                    let syy = m[3] - m[1] * m[1];
+                    let sxy = m[4] - m[0] * m[1];
+                    total += (2.0 * m[0] * m[1] + c1) * (2.0 * sxy + c2)
+                        / ((m[0] * m[0] + m[1] * m[1] + c1) * (sxx + syy + c2));
+                }
+            }
+        }
+        total / (3 * w * h) as f64
+    }
+
+    #[test]
+    fn ssim_matches_its_definition_and_is_one_on_equal_images() {
+        let x = random_rgb(23, 17, 1);
+        let y = random_rgb(23, 17, 2);
+        let fast = ssim(&x, &y, None).unwrap().value;
+        assert!((fast - naive_ssim(&x, &y)).abs() < 1e-5, "{fast}");
+        assert!((ssim(&x, &x, None).unwrap().value - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn ssim_gradient_matches_finite_differences() {
+        let x = random_rgb(20, 14, 3);
+        let y = random_rgb(20, 14, 4);
+        let mut mask = Mask::new(20, 14, true);
+        *mask.get_mut(3, 3) = false;
+        let s = ssim(&x, &y, Some(&mask)).unwrap();
+        let eps = 1e-2;
+        for (px, py, c) in [
+            (0u32, 0u32, 0usize),
+            (7, 5, 1),
+            (19, 13, 2),
+            (10, 2, 0),
+            (3, 3, 1),
+        ] {
+            let mut xp = x.clone();
+            xp.get_mut(px, py)[c] += eps;
+            let mut xm = x.clone();
+            xm.get_mut(px, py)[c] -= eps;
+            let n = (ssim(&xp, &y, Some(&mask)).unwrap().value
+                - ssim(&xm, &y, Some(&mask)).unwrap().value)
+                / (2.0 * f64::from(eps));
+            let a = f64::from(s.grad.get(px, py)[c]);
+            assert!(
+                (a - n).abs() < 1e-3 * n.abs().max(1e-3),
+                "({px},{py},{c}): {a} vs {n}"
+            );
+        }
+    }
+
+    #[test]
+    fn photometric_combines_l1_and_ssim() {
+        let x = random_rgb(16, 16, 5);
+        let y = random_rgb(16, 16, 6);
+        let l = l1(&x, &y, None).unwrap().value;
+        let s = ssim(&x, &y, None).unwrap().value;
+        let p = photometric(&x, &y, 0.8, None).unwrap();
+        assert!((p.value - (0.8 * l + 0.2 * (1.0 - s))).abs() < 1e-6);
+        assert!(photometric(&x, &y, 1.5, None).is_err());
+    }
+
+    #[test]
+    fn depth_l1_ignores_invalid_observations() {
+        let r = Image::from_vec(2, 2, vec![1.0, 2.0, 3.0, 4.0]).unwrap();
+        let o = Image::from_vec(2, 2, vec![1.5, 0.0, f32::NAN, 3.0]).unwrap();
+        let l = depth_l1(&r, &o, None).unwrap();
+        assert_eq!(l.pixels, 2);
+        assert!((l.value - 0.75).abs() < 1e-9);
+        assert_eq!(l.grad.as_slice(), &[-0.5, 0.0, 0.0, 0.5]);
+        let empty = depth_l1(&r, &Image::new(2, 2, 0.0), None).unwrap();
+        assert_eq!((empty.pixels, empty.value), (0, 0.0));
+    }
+}
