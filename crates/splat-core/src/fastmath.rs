@@ -23,8 +23,11 @@ pub(crate) fn exp_nonpositive(x: f32) -> f32 {
     const C6: f32 = 1.0 / 720.0;
     const C7: f32 = 1.0 / 5040.0;
     let p = 1.0 + r * (1.0 + r * (C2 + r * (C3 + r * (C4 + r * (C5 + r * (C6 + r * C7))))));
-    // n ∈ [−126, 0], so 2^n is a normal float built straight from its exponent bits.
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // n ∈ [−126, 0], so 2^n is a normal float built straight from its exponent bits. Adding
+    // 2^23 puts the integer n + 127 in the low mantissa bits; this avoids `as i32`, whose
+    // saturating semantics do not vectorise.
+    let biased = (n + (127.0 + 8_388_608.0)).to_bits() - 0x4B00_0000;
+    let scale = f32::from_bits(biased << 23);
     p * scale
 }
 

@@ -40,6 +40,38 @@ pub(crate) fn row_xs(x0: i32) -> Row {
     std::array::from_fn(|l| (x0 + l as i32) as f32)
 }
 
+/// Pixels per SIMD group: a tile row is two groups of 8 (one AVX2 register each), and a splat
+/// is evaluated only on the groups its footprint touches.
+pub(crate) const LANES: usize = 8;
+
+/// The 8 entries of a tile row starting at column `c0` (a multiple of 8). Slicing once, up
+/// front, leaves the lane loops free of bounds checks, which is what lets them vectorise.
+#[inline(always)]
+pub(crate) fn group<T>(row: &[T; TILE], c0: usize) -> &[T; LANES] {
+    row[c0..c0 + LANES]
+        .try_into()
+        .expect("lane group inside the row")
+}
+
+/// Mutable form of [`group`].
+#[inline(always)]
+pub(crate) fn group_mut<T>(row: &mut [T; TILE], c0: usize) -> &mut [T; LANES] {
+    (&mut row[c0..c0 + LANES])
+        .try_into()
+        .expect("lane group inside the row")
+}
+
+/// Lane groups of a tile row (`ox..ox + 16`) that a footprint covers: 0, 1 or both.
+#[inline(always)]
+pub(crate) fn footprint_groups(f: &Footprint, ox: i32) -> std::ops::Range<usize> {
+    let c0 = (f.x0 - ox).max(0) as usize;
+    let c1 = (f.x1 - ox).min(TILE as i32 - 1);
+    if c1 < 0 || c0 >= TILE {
+        return 0..0;
+    }
+    c0 / LANES..c1 as usize / LANES + 1
+}
+
 /// Rows of tile (`oy..oy + 16`) that a footprint covers, as tile-local indices.
 #[inline(always)]
 pub(crate) fn footprint_rows(f: &Footprint, oy: i32) -> std::ops::Range<usize> {
@@ -53,8 +85,9 @@ pub(crate) struct TileState {
     pub t: [Row; TILE],
     pub color: [[Row; TILE]; 3],
     pub depth: [Row; TILE],
-    /// Still blending (inside the region and mask, T not exhausted).
-    pub alive: [[bool; TILE]; TILE],
+    /// 1 while still blending (inside the region and mask, T not exhausted), else 0. A u32
+    /// rather than a bool so the row loop needs no byte widening.
+    pub alive: [[u32; TILE]; TILE],
     /// 1 + index (in the tile's list) of the last splat blended, 0 if none.
     pub last: [[u32; TILE]; TILE],
     pub n_alive: u32,
@@ -63,9 +96,9 @@ pub(crate) struct TileState {
 impl TileState {
     /// `alive(col, row)` says which pixels take part.
     pub fn new(alive: impl Fn(usize, usize) -> bool) -> Self {
-        let alive: [[bool; TILE]; TILE] =
-            std::array::from_fn(|r| std::array::from_fn(|c| alive(c, r)));
-        let n_alive = alive.iter().flatten().filter(|a| **a).count() as u32;
+        let alive: [[u32; TILE]; TILE] =
+            std::array::from_fn(|r| std::array::from_fn(|c| u32::from(alive(c, r))));
+        let n_alive = alive.iter().flatten().sum();
         Self {
             t: [[1.0; TILE]; TILE],
             color: [[[0.0; TILE]; TILE]; 3],
@@ -116,17 +149,31 @@ pub(crate) fn blend_tile(
             break;
         }
         let s = &splats[id as usize];
-        for r in footprint_rows(&footprints[id as usize], oy) {
+        let fp = &footprints[id as usize];
+        let groups = footprint_groups(fp, ox);
+        for r in footprint_rows(fp, oy) {
             let dy = (oy + r as i32) as f32 - s.my;
-            let mut weights = [0.0f32; TILE];
-            let (evaluated, finished) =
-                blend_row(s, &xs, dy, min_alpha, i as u32 + 1, state, r, &mut weights);
-            fragments += u64::from(evaluated);
-            state.n_alive -= finished;
-            if let Some(top) = top_k.as_mut() {
-                for (c, &w) in weights.iter().enumerate() {
-                    if w > 0.0 {
-                        top.insert(r * TILE + c, id, w);
+            for g in groups.clone() {
+                let mut weights = [0.0f32; LANES];
+                let c0 = g * LANES;
+                let (evaluated, finished) = blend_group(
+                    s,
+                    &xs,
+                    dy,
+                    min_alpha,
+                    i as u32 + 1,
+                    state,
+                    r,
+                    c0,
+                    &mut weights,
+                );
+                fragments += u64::from(evaluated);
+                state.n_alive -= finished;
+                if let Some(top) = top_k.as_mut() {
+                    for (c, &w) in weights.iter().enumerate() {
+                        if w > 0.0 {
+                            top.insert(r * TILE + c0 + c, id, w);
+                        }
                     }
                 }
             }
@@ -135,9 +182,10 @@ pub(crate) fn blend_tile(
     fragments
 }
 
-/// One splat over one tile row; returns (pixels evaluated, pixels that stopped).
+/// One splat over 8 pixels of a tile row starting at column `c0`; returns (pixels evaluated,
+/// pixels that stopped).
 #[inline(always)]
-fn blend_row(
+fn blend_group(
     s: &Splat,
     xs: &Row,
     dy: f32,
@@ -145,21 +193,27 @@ fn blend_row(
     index: u32,
     st: &mut TileState,
     r: usize,
-    weights: &mut Row,
+    c0: usize,
+    weights: &mut [f32; LANES],
 ) -> (u32, u32) {
     let (t, alive, last, depth) = (
-        &mut st.t[r],
-        &mut st.alive[r],
-        &mut st.last[r],
-        &mut st.depth[r],
+        group_mut(&mut st.t[r], c0),
+        group_mut(&mut st.alive[r], c0),
+        group_mut(&mut st.last[r], c0),
+        group_mut(&mut st.depth[r], c0),
     );
     let [cr, cg, cb] = &mut st.color;
-    let (cr, cg, cb) = (&mut cr[r], &mut cg[r], &mut cb[r]);
+    let (cr, cg, cb) = (
+        group_mut(&mut cr[r], c0),
+        group_mut(&mut cg[r], c0),
+        group_mut(&mut cb[r], c0),
+    );
+    let xs = group(xs, c0);
     let mut evaluated = 0u32;
     let mut finished = 0u32;
-    for l in 0..TILE {
+    for l in 0..LANES {
         let (_, alpha, blendable) = alpha_at(s, xs[l] - s.mx, dy, min_alpha);
-        let live = alive[l];
+        let live = alive[l] != 0;
         let ok = blendable && live;
         let next_t = t[l] * (1.0 - alpha);
         let finish = ok && next_t < T_MIN;
@@ -171,7 +225,7 @@ fn blend_row(
         depth[l] += w * s.depth;
         t[l] = if blend { next_t } else { t[l] };
         last[l] = if blend { index } else { last[l] };
-        alive[l] = live && !finish;
+        alive[l] = u32::from(live && !finish);
         evaluated += u32::from(live);
         finished += u32::from(finish);
         weights[l] = w;

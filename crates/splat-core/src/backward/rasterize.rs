@@ -12,7 +12,9 @@
 
 use crate::bin::TILE;
 use crate::project::{Footprint, Splat};
-use crate::rasterize::{ALPHA_MAX, Row, alpha_at, footprint_rows, row_xs};
+use crate::rasterize::{
+    ALPHA_MAX, LANES, Row, alpha_at, footprint_groups, footprint_rows, group, group_mut, row_xs,
+};
 
 /// Gradient of the loss with respect to one splat's screen-space parameters, in this order:
 /// centre x, centre y, conic a, b, c, opacity, colour r, g, b, depth.
@@ -40,7 +42,7 @@ struct BackState {
 }
 
 /// Lane-wise gradient sums of the splat being processed (reduced once per splat).
-struct LaneSums([Row; 10]);
+struct LaneSums([[f32; LANES]; 10]);
 
 /// Fills `slots[i]` with the gradient of splat `ids[i]` over this tile.
 pub(crate) fn backward_tile(
@@ -64,19 +66,25 @@ pub(crate) fn backward_tile(
     for i in (0..n).rev() {
         let id = ids[i] as usize;
         let s = &splats[id];
-        let mut sums = LaneSums([[0.0; TILE]; 10]);
-        for r in footprint_rows(&footprints[id], oy) {
+        let mut sums = LaneSums([[0.0; LANES]; 10]);
+        let fp = &footprints[id];
+        let groups = footprint_groups(fp, ox);
+        for r in footprint_rows(fp, oy) {
             let dy = (oy + r as i32) as f32 - s.my;
-            backward_row(
-                s, &xs, dy, min_alpha, i as u32, input, &mut st, r, background, &mut sums,
-            );
+            for g in groups.clone() {
+                let at = (r, g * LANES);
+                backward_group(
+                    s, &xs, dy, min_alpha, i as u32, input, &mut st, at, background, &mut sums,
+                );
+            }
         }
         slots[i] = sums.0.map(|lanes| lanes.iter().sum());
     }
 }
 
+/// One splat over the 8 pixels of tile row `at.0` starting at column `at.1`.
 #[inline(always)]
-fn backward_row(
+fn backward_group(
     s: &Splat,
     xs: &Row,
     dy: f32,
@@ -84,28 +92,33 @@ fn backward_row(
     index: u32,
     input: &TileGradInput,
     st: &mut BackState,
-    r: usize,
+    (r, c0): (usize, usize),
     bg: [f32; 3],
     sums: &mut LaneSums,
 ) {
     let [vr, vg, vb] = [
-        &input.v_color[0][r],
-        &input.v_color[1][r],
-        &input.v_color[2][r],
+        group(&input.v_color[0][r], c0),
+        group(&input.v_color[1][r], c0),
+        group(&input.v_color[2][r], c0),
     ];
     let (vd, va, tn, last) = (
-        &input.v_depth[r],
-        &input.v_alpha[r],
-        &input.t_final[r],
-        &input.last[r],
+        group(&input.v_depth[r], c0),
+        group(&input.v_alpha[r], c0),
+        group(&input.t_final[r], c0),
+        group(&input.last[r], c0),
     );
-    let t = &mut st.t[r];
+    let t = group_mut(&mut st.t[r], c0);
     let [br, bgc, bb] = &mut st.behind_color;
-    let (br, bgc, bb) = (&mut br[r], &mut bgc[r], &mut bb[r]);
-    let bd = &mut st.behind_depth[r];
+    let (br, bgc, bb) = (
+        group_mut(&mut br[r], c0),
+        group_mut(&mut bgc[r], c0),
+        group_mut(&mut bb[r], c0),
+    );
+    let bd = group_mut(&mut st.behind_depth[r], c0);
+    let xs = group(xs, c0);
     let [s_mx, s_my, s_a, s_b, s_c, s_o, s_r, s_g, s_bl, s_d] = &mut sums.0;
     let [cr, cg, cb] = s.color;
-    for l in 0..TILE {
+    for l in 0..LANES {
         let dx = xs[l] - s.mx;
         let (g, alpha, blendable) = alpha_at(s, dx, dy, min_alpha);
         let ok = blendable && index < last[l];
