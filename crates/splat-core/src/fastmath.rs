@@ -4,8 +4,22 @@
 //! branch-free, so the 16-lane row loops become SIMD. Forward and backward both call it, so the
 //! α-threshold decisions they make agree bit for bit.
 
+/// `a·b + c`, fused where the target has FMA (x86-64-v3, which the workspace builds for, and
+/// aarch64); elsewhere `f32::mul_add` would be a slow libm call, so it is a plain multiply-add.
+#[inline(always)]
+pub(crate) fn fma(a: f32, b: f32, c: f32) -> f32 {
+    #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
+    {
+        a.mul_add(b, c)
+    }
+    #[cfg(not(any(target_feature = "fma", target_arch = "aarch64")))]
+    {
+        a * b + c
+    }
+}
+
 /// `exp(x)` for `x ≤ 0` (inputs are clamped to [−87, 0]; NaN maps to `exp(−87)`), with a
-/// relative error below 2·10⁻⁷.
+/// relative error below 3·10⁻⁷.
 #[inline(always)]
 pub(crate) fn exp_nonpositive(x: f32) -> f32 {
     // exp(x) = 2^n · e^r with n = round(x·log2 e) and r = x − n·ln 2 ∈ [−ln2/2, ln2/2].
@@ -14,15 +28,18 @@ pub(crate) fn exp_nonpositive(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     let x = x.max(-87.0).min(0.0);
     let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
-    let r = x - n * LN2_HI - n * LN2_LO;
-    // Taylor series of e^r to degree 7: truncation error < 10⁻⁸ for |r| ≤ ln2/2.
+    let r = fma(-n, LN2_LO, fma(-n, LN2_HI, x));
+    // Taylor series of e^r to degree 6: truncation error < 1.3·10⁻⁷ for |r| ≤ ln2/2.
     const C2: f32 = 1.0 / 2.0;
     const C3: f32 = 1.0 / 6.0;
     const C4: f32 = 1.0 / 24.0;
     const C5: f32 = 1.0 / 120.0;
     const C6: f32 = 1.0 / 720.0;
-    const C7: f32 = 1.0 / 5040.0;
-    let p = 1.0 + r * (1.0 + r * (C2 + r * (C3 + r * (C4 + r * (C5 + r * (C6 + r * C7))))));
+    let p = fma(
+        fma(fma(fma(fma(fma(C6, r, C5), r, C4), r, C3), r, C2), r, 1.0),
+        r,
+        1.0,
+    );
     // n ∈ [−126, 0], so 2^n is a normal float built straight from its exponent bits. Adding
     // 2^23 puts the integer n + 127 in the low mantissa bits; this avoids `as i32`, whose
     // saturating semantics do not vectorise.
@@ -44,7 +61,7 @@ mod tests {
             let rel = ((exp_nonpositive(x) as f64 - exact) / exact).abs();
             worst = worst.max(rel);
         }
-        assert!(worst < 2e-7, "worst relative error {worst}");
+        assert!(worst < 3e-7, "worst relative error {worst}");
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! not blended.
 
 use crate::bin::TILE;
-use crate::fastmath::exp_nonpositive;
+use crate::fastmath::{exp_nonpositive, fma};
 use crate::project::{Footprint, Splat};
 
 /// Largest α of one splat at one pixel.
@@ -28,7 +28,9 @@ pub(crate) type Row = [f32; TILE];
 /// offset `(dx, dy)` = pixel − centre. Forward and backward share it so their decisions agree.
 #[inline(always)]
 pub(crate) fn alpha_at(s: &Splat, dx: f32, dy: f32, min_alpha: f32) -> (f32, f32, bool) {
-    let power = -0.5 * (s.a * dx * dx + s.c * dy * dy) - s.b * dx * dy;
+    // power = −½(a dx² + c dy²) − b dx dy, as dx·(−½a·dx − b·dy) − ½c·dy² so the dy terms are
+    // per-row constants and the rest is two fused multiply-adds.
+    let power = fma(dx, fma(-0.5 * s.a, dx, -s.b * dy), -0.5 * s.c * dy * dy);
     let g = exp_nonpositive(power);
     let alpha = (s.opacity * g).min(ALPHA_MAX);
     (g, alpha, power <= 0.0 && alpha >= min_alpha)
