@@ -70,10 +70,10 @@ pub(crate) struct Bins {
 }
 
 /// Splits `data` into consecutive pieces of the given lengths.
-pub(crate) fn split_lengths<'a, T>(
-    mut data: &'a mut [T],
+pub(crate) fn split_lengths<T>(
+    mut data: &mut [T],
     lengths: impl Iterator<Item = usize>,
-) -> Vec<&'a mut [T]> {
+) -> Vec<&mut [T]> {
     let mut out = Vec::new();
     for len in lengths {
         let (head, tail) = data.split_at_mut(len);

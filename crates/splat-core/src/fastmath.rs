@@ -26,6 +26,8 @@ pub(crate) fn exp_nonpositive(x: f32) -> f32 {
     // ln 2 is split in two (Cody–Waite) so n·LN2_HI is exact and r keeps full precision.
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
+    // Not `clamp`: max/min map NaN to the bound, where clamp would keep the NaN.
+    #[allow(clippy::manual_clamp)]
     let x = x.max(-87.0).min(0.0);
     let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
     let r = fma(-n, LN2_LO, fma(-n, LN2_HI, x));

@@ -267,10 +267,10 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
                 if st.n_alive == 0 {
                     return 0;
                 }
-                let top = (k > 0).then(|| TopK {
+                let top = (k > 0).then_some(TopK {
                     k,
-                    ids: &mut **ids_out,
-                    weights: &mut **w_out,
+                    ids: ids_out,
+                    weights: w_out,
                 });
                 let frags = blend_tile(
                     &mut st,

@@ -10,6 +10,8 @@
 //! where the group scale is the largest |numeric| of the group; f32 rendering with
 //! ε = 10⁻³ leaves about 10⁻³ relative noise.
 
+#![allow(clippy::unwrap_used)]
+
 use glam::{DQuat, DVec3, Quat, Vec3};
 use splat_core::{
     Camera, GaussianCloud, GaussianInit, ImageGrads, Intrinsics, Pose, Render, RenderOptions,

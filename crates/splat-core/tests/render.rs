@@ -1,5 +1,7 @@
 //! Forward-pass claims: analytic values, poison inputs, determinism, patches and masks, top-K.
 
+#![allow(clippy::unwrap_used)]
+
 use glam::{DQuat, DVec3, Quat, Vec3};
 use splat_core::{
     Camera, GaussianCloud, GaussianInit, Image, ImageGrads, Intrinsics, Mask, PixelRect, Pose,
