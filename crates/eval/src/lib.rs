@@ -1,5 +1,29 @@
-//! Evaluation for pgslam: dataset readers (TUM, Bonn, NeuMan), trajectories, evo-exact ATE/RPE.
+//! Evaluation for pgslam: trajectories, timestamp association, alignment and ATE statistics
+//! equal to `evo` and TUM's `evaluate_ate.py`.
 //!
-//! Status: not built yet (issue: eval). Scope: streaming readers for TUM RGB-D, Bonn RGB-D Dynamic,
-//! NeuMan and TUM-layout folders; TUM trajectory files; timestamp association; Horn/Umeyama alignment;
-//! ATE and RPE statistics equal to evo's; synthetic sequences with ground truth.
+//! # Concepts
+//! - **Trajectory**: timestamped poses (`world_from_camera`), read and written in TUM format.
+//! - **Association**: pairing of reference and estimate timestamps ([`Association`]).
+//! - **Alignment**: the SE(3)/Sim(3) transform that best maps the estimate onto the reference
+//!   (Umeyama), applied before the errors are measured.
+//! - **ATE**: statistics of the translation errors of the aligned pairs ([`ate`]).
+//!
+//! ```text
+//! reference.txt ─┐
+//!                ├─ associate ─ umeyama ─ per-pair ‖ref − (sR·est + t)‖ ─ ErrorStats
+//! estimate.txt ──┘
+//! ```
+//!
+//! Still to come (eval issue): dataset readers, RPE, downloads and the Table-I report.
+
+mod align;
+mod associate;
+mod ate;
+mod error;
+mod trajectory;
+
+pub use align::{Alignment, Similarity, umeyama};
+pub use associate::{Association, associate};
+pub use ate::{Ate, AteOptions, ErrorStats, ate};
+pub use error::{Error, Result};
+pub use trajectory::Trajectory;
