@@ -1,0 +1,24 @@
+//! `cargo xtask …`: project tasks, one small module per command.
+
+mod ate;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "pgslam project tasks")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Absolute trajectory error of EST against GT (TUM files), as evo_ape / evaluate_ate.py.
+    Ate(ate::AteArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Ate(args) => ate::run(&args),
+    }
+}
