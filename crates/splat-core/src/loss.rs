@@ -60,34 +60,45 @@ fn selected(mask: Option<&Mask>, i: usize) -> bool {
 /// [`Error::SizeMismatch`] when the images or mask differ in size.
 pub fn l1(rendered: &RgbImage, target: &RgbImage, mask: Option<&Mask>) -> Result<Loss<RgbImage>> {
     check_pair("l1", rendered, target, mask)?;
-    let n = (0..rendered.as_slice().len())
-        .filter(|&i| selected(mask, i))
-        .count();
-    let scale = if n > 0 { 1.0 / (3 * n) as f32 } else { 0.0 };
-    let mut sum = 0.0f64;
-    let grad: Vec<[f32; 3]> = rendered
-        .as_slice()
-        .iter()
-        .zip(target.as_slice())
-        .enumerate()
-        .map(|(i, (r, t))| {
-            if !selected(mask, i) {
-                return [0.0; 3];
-            }
-            std::array::from_fn(|c| {
-                let d = r[c] - t[c];
-                sum += f64::from(d.abs());
-                sign(d) * scale
-            })
-        })
-        .collect();
+    let (value, grad, entries) = mean_abs(
+        rendered
+            .as_slice()
+            .iter()
+            .zip(target.as_slice())
+            .enumerate()
+            .flat_map(|(i, (r, t))| (0..3).map(move |c| selected(mask, i).then(|| r[c] - t[c]))),
+    );
+    let grad = grad.chunks_exact(3).map(|g| [g[0], g[1], g[2]]).collect();
     Ok(Loss {
-        value: sum * f64::from(scale),
+        value,
         grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
-        pixels: n,
+        pixels: entries / 3,
     })
 }
 
+/// Mean |d| over the selected differences (`None` = not selected) and its gradient sign(d)/n,
+/// with the number of selected entries.
+fn mean_abs(diffs: impl Iterator<Item = Option<f32>>) -> (f64, Vec<f32>, usize) {
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    let mut grad: Vec<f32> = diffs
+        .map(|d| {
+            d.map_or(0.0, |d| {
+                sum += f64::from(d.abs());
+                n += 1;
+                sign(d)
+            })
+        })
+        .collect();
+    if n == 0 {
+        return (0.0, grad, 0);
+    }
+    let scale = 1.0 / n as f32;
+    grad.iter_mut().for_each(|g| *g *= scale);
+    (sum / n as f64, grad, n)
+}
+
+/// Sign with sign(0) = 0 (the subgradient L1 uses at a perfect match).
 fn sign(d: f32) -> f32 {
     if d > 0.0 {
         1.0
@@ -109,27 +120,18 @@ pub fn depth_l1(
     mask: Option<&Mask>,
 ) -> Result<Loss<DepthImage>> {
     check_pair("depth_l1", rendered, observed, mask)?;
-    let valid = |i: usize| {
-        let o = observed.as_slice()[i];
-        o > 0.0 && o.is_finite() && selected(mask, i)
-    };
-    let n = (0..observed.as_slice().len()).filter(|&i| valid(i)).count();
-    let scale = if n > 0 { 1.0 / n as f32 } else { 0.0 };
-    let mut sum = 0.0f64;
-    let grad = (0..observed.as_slice().len())
-        .map(|i| {
-            if !valid(i) {
-                return 0.0;
-            }
-            let d = rendered.as_slice()[i] - observed.as_slice()[i];
-            sum += f64::from(d.abs());
-            sign(d) * scale
-        })
-        .collect();
+    let (value, grad, pixels) = mean_abs(
+        rendered
+            .as_slice()
+            .iter()
+            .zip(observed.as_slice())
+            .enumerate()
+            .map(|(i, (&r, &o))| (o > 0.0 && o.is_finite() && selected(mask, i)).then(|| r - o)),
+    );
     Ok(Loss {
-        value: sum * f64::from(scale),
+        value,
         grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
-        pixels: n,
+        pixels,
     })
 }
 

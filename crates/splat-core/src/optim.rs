@@ -264,6 +264,50 @@ impl GaussianAdam {
     }
 }
 
+/// Per-Gaussian accumulators for densification decisions (3DGS): the screen-space gradient
+/// norm summed over the views where a Gaussian was visible, and the number of those views.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DensifyStats {
+    /// Σ |dL/d projected centre| over visible views, pixels.
+    pub grad_sum: Vec<f32>,
+    /// Views in which the Gaussian was visible.
+    pub views: Vec<u32>,
+}
+
+impl DensifyStats {
+    /// Adds one view's gradients; grows with zeros if the cloud grew.
+    pub fn accumulate(&mut self, grads: &Gradients) {
+        let n = grads.mean2d_norm.len();
+        if self.grad_sum.len() < n {
+            self.grad_sum.resize(n, 0.0);
+            self.views.resize(n, 0);
+        }
+        for (i, (&g, &v)) in grads.mean2d_norm.iter().zip(&grads.visible).enumerate() {
+            if v {
+                self.grad_sum[i] += g;
+                self.views[i] += 1;
+            }
+        }
+    }
+
+    /// Mean screen-space gradient norm per Gaussian (0 where never visible).
+    pub fn mean_grad(&self) -> Vec<f32> {
+        self.grad_sum
+            .iter()
+            .zip(&self.views)
+            .map(|(&g, &v)| if v > 0 { g / v as f32 } else { 0.0 })
+            .collect()
+    }
+
+    /// Keeps the entries of surviving Gaussians (after pruning).
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut k = keep.iter();
+        self.grad_sum.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        self.views.retain(|_| *k.next().unwrap_or(&false));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,6 +334,21 @@ mod tests {
             (x[0] - 0.9).abs() < 1e-6 && (x[1] - 1.1).abs() < 1e-6,
             "{x:?}"
         );
+    }
+
+    #[test]
+    fn densify_stats_average_over_visible_views() {
+        let mut st = DensifyStats::default();
+        let view = |n: Vec<f32>, v: Vec<bool>| Gradients {
+            mean2d_norm: n,
+            visible: v,
+            ..Gradients::default()
+        };
+        st.accumulate(&view(vec![1.0, 4.0], vec![true, true]));
+        st.accumulate(&view(vec![3.0, 9.0], vec![true, false]));
+        assert_eq!(st.mean_grad(), vec![2.0, 4.0]);
+        st.retain(&[false, true]);
+        assert_eq!(st.views, vec![1]);
     }
 
     #[test]

@@ -126,17 +126,25 @@ fn check_group(
             numeric.push((i, d, n));
         }
     }
-    let scale = numeric.iter().map(|x| x.2.abs()).fold(0.0, f64::max);
+    let entries: Vec<(String, f64, f64)> = numeric
+        .into_iter()
+        .map(|(i, d, n)| (format!("{name}[{i}][{d}]"), f64::from(analytic(i, d)), n))
+        .collect();
+    assert_matches(name, &entries);
+}
+
+/// Checks `(label, analytic, numeric)` entries against the tolerance of the module docs.
+fn assert_matches(group: &str, entries: &[(String, f64, f64)]) {
+    let scale = entries.iter().map(|e| e.2.abs()).fold(0.0, f64::max);
     assert!(
         scale > 1e-3,
-        "{name}: gradient vanishes, the check would prove nothing"
+        "{group}: gradient vanishes, the check would prove nothing"
     );
-    for (i, d, n) in numeric {
-        let a = f64::from(analytic(i, d));
+    for (label, a, n) in entries {
         let tol = 2e-2 * n.abs().max(0.05 * scale);
         assert!(
             (a - n).abs() <= tol,
-            "{name}[{i}][{d}]: analytic {a:.6} vs numeric {n:.6} (tol {tol:.2e})"
+            "{label}: analytic {a:.6} vs numeric {n:.6} (tol {tol:.2e})"
         );
     }
 }
@@ -222,15 +230,9 @@ fn pose_gradient_matches_finite_differences() {
                 (loss(&s, &s.cloud, &plus) - loss(&s, &s.cloud, &minus)) / (2.0 * eps)
             })
             .collect();
-        let scale = numeric.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        for k in 0..6 {
-            let tol = 2e-2 * numeric[k].abs().max(0.05 * scale);
-            assert!(
-                (grad[k] - numeric[k]).abs() <= tol,
-                "seed {seed} pose[{k}]: analytic {} vs numeric {} (tol {tol:.2e})",
-                grad[k],
-                numeric[k]
-            );
-        }
+        let entries: Vec<(String, f64, f64)> = (0..6)
+            .map(|k| (format!("seed {seed} pose[{k}]"), grad[k], numeric[k]))
+            .collect();
+        assert_matches("pose", &entries);
     }
 }
