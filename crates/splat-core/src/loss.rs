@@ -126,7 +126,7 @@ pub fn depth_l1(
             .iter()
             .zip(observed.as_slice())
             .enumerate()
-            .map(|(i, (&r, &o))| (o > 0.0 && o.is_finite() && selected(mask, i)).then(|| r - o)),
+            .map(|(i, (&r, &o))| (o > 0.0 && o.is_finite() && selected(mask, i)).then_some(r - o)),
     );
     Ok(Loss {
         value,
