@@ -146,9 +146,18 @@ fn poison_gaussians_render_cleanly() {
     assert!(g.log_scales.iter().all(|v| v.is_finite()));
     assert!(g.rotations.iter().all(|v| v.is_finite()));
     assert!(g.pose.to_array().iter().all(|v| v.is_finite()));
-    // Culled poison must not change what the good Gaussians draw, except the zero-scale and
-    // enormous ones, which are valid Gaussians.
-    assert!(render(&good, &cam, &RenderOptions::default()).is_ok());
+    // Poison that is culled leaves the good Gaussians' image exactly as it was.
+    let mut culled_only = good.clone();
+    add(&mut culled_only, &|c, i| c.means[i].x = f32::NAN);
+    add(&mut culled_only, &|c, i| c.means[i].z = -2.0);
+    add(&mut culled_only, &|c, i| {
+        c.rotations[i] = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0)
+    });
+    add(&mut culled_only, &|c, i| c.opacity_logits[i] = f32::NAN);
+    let a = render(&good, &cam, &RenderOptions::default()).unwrap();
+    let b = render(&culled_only, &cam, &RenderOptions::default()).unwrap();
+    assert_eq!(a.color, b.color);
+    assert_eq!(a.depth, b.depth);
 }
 
 #[test]
