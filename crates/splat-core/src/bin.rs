@@ -90,60 +90,60 @@ pub(crate) fn bin(
     depths: &[f32],
     active: Option<&[bool]>,
 ) -> Bins {
+    let n_tiles = grid.len();
     let tiles_of = |f: &Footprint| grid.tiles_of(f).filter(|&t| active.is_none_or(|a| a[t]));
 
-    // Intersections per Gaussian, then per block of Gaussians.
-    let counts: Vec<usize> = footprints.par_iter().map(|f| tiles_of(f).count()).collect();
-    let total: usize = counts.iter().sum();
-    let block_lengths: Vec<usize> = counts
-        .chunks(GAUSSIAN_BLOCK)
-        .map(|c| c.iter().sum())
-        .collect();
-
-    // Keys and tiles in Gaussian order.
-    let mut keys = vec![0u64; total];
-    let mut tiles = vec![0u32; total];
-    split_lengths(&mut keys, block_lengths.iter().copied())
-        .into_par_iter()
-        .zip(split_lengths(&mut tiles, block_lengths.iter().copied()))
+    // Per block of Gaussians, its intersections grouped by tile (a stable counting sort), with
+    // the block's start offset of every tile.
+    let blocks: Vec<(Vec<u64>, Vec<u32>)> = footprints
+        .par_chunks(GAUSSIAN_BLOCK)
         .enumerate()
-        .for_each(|(block, (keys, tiles))| {
-            let first = block * GAUSSIAN_BLOCK;
-            let mut k = 0;
-            for g in first..(first + GAUSSIAN_BLOCK).min(footprints.len()) {
-                let key = (u64::from(depths[g].to_bits()) << 32) | g as u64;
-                for t in tiles_of(&footprints[g]) {
-                    keys[k] = key;
-                    tiles[k] = t as u32;
-                    k += 1;
+        .map(|(b, fps)| {
+            let first = b * GAUSSIAN_BLOCK;
+            let mut offsets = vec![0u32; n_tiles + 1];
+            for f in fps {
+                for t in tiles_of(f) {
+                    offsets[t + 1] += 1;
                 }
             }
-        });
+            for t in 0..n_tiles {
+                offsets[t + 1] += offsets[t];
+            }
+            let mut fill = offsets.clone();
+            let mut keys = vec![0u64; offsets[n_tiles] as usize];
+            for (k, f) in fps.iter().enumerate() {
+                let g = first + k;
+                let key = (u64::from(depths[g].to_bits()) << 32) | g as u64;
+                for t in tiles_of(f) {
+                    keys[fill[t] as usize] = key;
+                    fill[t] += 1;
+                }
+            }
+            (keys, offsets)
+        })
+        .collect();
 
-    // Stable counting sort by tile.
-    let mut ranges = vec![(0usize, 0usize); grid.len()];
-    for &t in &tiles {
-        ranges[t as usize].1 += 1;
-    }
+    // Tile t gathers its entries from every block, in block order, then sorts them by depth.
+    let mut ranges = Vec::with_capacity(n_tiles);
     let mut start = 0;
-    for r in &mut ranges {
-        let n = r.1;
-        *r = (start, start);
+    for t in 0..n_tiles {
+        let n: usize = blocks.iter().map(|(_, o)| (o[t + 1] - o[t]) as usize).sum();
+        ranges.push((start, start + n));
         start += n;
     }
-    let mut sorted = vec![0u64; total];
-    for (&key, &t) in keys.iter().zip(&tiles) {
-        let r = &mut ranges[t as usize];
-        sorted[r.1] = key;
-        r.1 += 1;
-    }
-    drop(keys);
-    drop(tiles);
-
-    // Depth order within each tile.
+    let mut sorted = vec![0u64; start];
     split_lengths(&mut sorted, ranges.iter().map(|r| r.1 - r.0))
         .into_par_iter()
-        .for_each(|seg| seg.sort_unstable());
+        .enumerate()
+        .for_each(|(t, seg)| {
+            let mut k = 0;
+            for (keys, o) in &blocks {
+                let part = &keys[o[t] as usize..o[t + 1] as usize];
+                seg[k..k + part.len()].copy_from_slice(part);
+                k += part.len();
+            }
+            seg.sort_unstable();
+        });
     let ids = sorted.par_iter().map(|&k| k as u32).collect();
     Bins { ranges, ids }
 }

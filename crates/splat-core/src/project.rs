@@ -118,8 +118,6 @@ pub(crate) struct Projection {
     /// Rotation matrix of the Gaussian and its scales.
     pub rot: Mat3,
     pub scale: Vec3,
-    /// 3D covariance in the world frame.
-    pub cov3: Mat3,
     /// Perspective Jacobian (third row zero) and whether each of x/z, y/z was clamped.
     pub jac: Mat3,
     pub clamped: [bool; 2],
@@ -159,8 +157,12 @@ pub(crate) fn project_gaussian(
         return None;
     }
     let rot = Mat3::from_quat(q_unit);
-    let m = rot * Mat3::from_diagonal(scale);
-    let cov3 = m * m.transpose();
+    // Σ = M Mᵀ with M = R S, so Σ₂ = (T M)(T M)ᵀ: one product fewer than forming Σ.
+    let m = Mat3::from_cols(
+        rot.x_axis * scale.x,
+        rot.y_axis * scale.y,
+        rot.z_axis * scale.z,
+    );
 
     let inv_z = 1.0 / p.z;
     let ux = p.x * inv_z;
@@ -173,8 +175,8 @@ pub(crate) fn project_gaussian(
         Vec3::new(0.0, cam.fy * inv_z, 0.0),
         Vec3::new(-cam.fx * tx * inv_z, -cam.fy * ty * inv_z, 0.0),
     );
-    let t = jac * cam.rot;
-    let s2 = t * cov3 * t.transpose();
+    let tm = jac * cam.rot * m;
+    let s2 = tm * tm.transpose();
     let a = s2.x_axis.x + DILATION;
     let b = s2.y_axis.x;
     let c = s2.y_axis.y + DILATION;
@@ -197,7 +199,6 @@ pub(crate) fn project_gaussian(
         q_norm,
         rot,
         scale,
-        cov3,
         jac,
         clamped,
         cov2: [a, b, c],

@@ -92,6 +92,8 @@ pub(crate) struct TileState {
     pub alive: [[u32; TILE]; TILE],
     /// 1 + index (in the tile's list) of the last splat blended, 0 if none.
     pub last: [[u32; TILE]; TILE],
+    /// Alive pixels per 8-lane group of each row, so dead groups are skipped.
+    pub group_alive: [[u32; TILE / LANES]; TILE],
     pub n_alive: u32,
 }
 
@@ -101,12 +103,15 @@ impl TileState {
         let alive: [[u32; TILE]; TILE] =
             std::array::from_fn(|r| std::array::from_fn(|c| u32::from(alive(c, r))));
         let n_alive = alive.iter().flatten().sum();
+        let group_alive =
+            alive.map(|row| std::array::from_fn(|g| row[g * LANES..(g + 1) * LANES].iter().sum()));
         Self {
             t: [[1.0; TILE]; TILE],
             color: [[[0.0; TILE]; TILE]; 3],
             depth: [[0.0; TILE]; TILE],
             alive,
             last: [[0; TILE]; TILE],
+            group_alive,
             n_alive,
         }
     }
@@ -156,6 +161,9 @@ pub(crate) fn blend_tile(
         for r in footprint_rows(fp, oy) {
             let dy = (oy + r as i32) as f32 - s.my;
             for g in groups.clone() {
+                if state.group_alive[r][g] == 0 {
+                    continue;
+                }
                 let mut weights = [0.0f32; LANES];
                 let c0 = g * LANES;
                 let (evaluated, finished) = blend_group(
@@ -171,6 +179,7 @@ pub(crate) fn blend_tile(
                 );
                 fragments += u64::from(evaluated);
                 state.n_alive -= finished;
+                state.group_alive[r][g] -= finished;
                 if let Some(top) = top_k.as_mut() {
                     for (c, &w) in weights.iter().enumerate() {
                         if w > 0.0 {

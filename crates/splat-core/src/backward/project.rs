@@ -42,8 +42,10 @@ pub(crate) fn project_backward(cam: &ProjCamera, pr: &Projection, v: &SplatGrad)
     let v_sigma2 = -(q * sym2(v_ca, 0.5 * v_cb, v_cc) * q);
     // Σ₂ = T Σ Tᵀ with T = J W.
     let t = pr.jac * cam.rot;
+    let m = pr.rot * Mat3::from_diagonal(pr.scale);
+    let cov3 = m * m.transpose();
     let v_cov3 = t.transpose() * v_sigma2 * t;
-    let v_t = 2.0 * v_sigma2 * t * pr.cov3;
+    let v_t = 2.0 * v_sigma2 * t * cov3;
     let v_jac = v_t * cam.rot.transpose();
     let v_w = pr.jac.transpose() * v_t;
 
@@ -74,7 +76,6 @@ pub(crate) fn project_backward(cam: &ProjCamera, pr: &Projection, v: &SplatGrad)
     }
 
     // Σ = M Mᵀ, M = R S.
-    let m = pr.rot * Mat3::from_diagonal(pr.scale);
     let v_m = 2.0 * v_cov3 * m;
     let rt_vm = pr.rot.transpose() * v_m;
     let v_scale = Vec3::new(rt_vm.x_axis.x, rt_vm.y_axis.y, rt_vm.z_axis.z);
