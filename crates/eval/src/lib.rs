@@ -14,11 +14,12 @@
 //! estimate.txt ──┘
 //! ```
 //!
-//! Still to come (eval issue): dataset readers, RPE, downloads and the Table-I report.
+//! [`datasets`] streams frames of TUM, Bonn, NeuMan and TUM-layout folders.
 
 mod align;
 mod associate;
 mod ate;
+pub mod datasets;
 mod error;
 mod trajectory;
 

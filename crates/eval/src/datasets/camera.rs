@@ -1,0 +1,188 @@
+//! Camera models of the datasets: pinhole intrinsics, OpenCV radial-tangential distortion,
+//! depth scale, the camera file users write for their own recordings, and undistortion.
+
+use std::path::Path;
+
+use serde::Deserialize;
+use splat_core::{DepthImage, Image, Intrinsics, RgbImage};
+
+use crate::{Error, Result};
+
+/// Intrinsics of the raw images, their distortion and the depth PNG scale.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraModel {
+    /// Pinhole intrinsics (also those of the undistorted images).
+    pub intrinsics: Intrinsics,
+    /// OpenCV `k1, k2, p1, p2, k3`; `None` = images are already undistorted.
+    pub distortion: Option<[f64; 5]>,
+    /// Depth PNG units per metre (TUM/Bonn: 5000; RealSense: usually 1000).
+    pub depth_scale: f32,
+}
+
+/// The TOML camera file (`camera.toml`) for TUM-layout folders:
+/// ```toml
+/// fx = 617.0
+/// fy = 617.0
+/// cx = 319.5
+/// cy = 239.5
+/// width = 640
+/// height = 480
+/// depth_scale = 1000.0            # depth PNG units per metre
+/// distortion = [0.0, 0.0, 0.0, 0.0, 0.0]   # optional: k1 k2 p1 p2 k3
+/// ```
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    width: u32,
+    height: u32,
+    depth_scale: f32,
+    distortion: Option<[f64; 5]>,
+}
+
+impl CameraModel {
+    /// Reads a camera file (format in the docs of this module's `CameraFile`; see the README).
+    ///
+    /// # Errors
+    /// [`Error::Io`] if unreadable, [`Error::Parse`] for bad TOML, unknown keys or invalid values.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let bad = |line: usize, reason: String| Error::Parse {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        let f: CameraFile = toml::from_str(&text).map_err(|e| {
+            let line = e
+                .span()
+                .map_or(0, |s| text[..s.start].lines().count().max(1));
+            bad(line, e.message().to_string())
+        })?;
+        let intrinsics = Intrinsics::try_new(f.fx, f.fy, f.cx, f.cy, f.width, f.height)
+            .map_err(|e| bad(0, e.to_string()))?;
+        if !(f.depth_scale > 0.0 && f.depth_scale.is_finite()) {
+            return Err(bad(0, format!("depth_scale {} must be > 0", f.depth_scale)));
+        }
+        if let Some(d) = f.distortion
+            && d.iter().any(|v| !v.is_finite())
+        {
+            return Err(bad(0, "distortion coefficients must be finite".into()));
+        }
+        Ok(Self {
+            intrinsics,
+            distortion: f.distortion,
+            depth_scale: f.depth_scale,
+        })
+    }
+
+    /// Where the raw (distorted) image is sampled for each undistorted pixel, row-major.
+    pub(crate) fn undistort_map(&self) -> Option<Vec<[f32; 2]>> {
+        let [k1, k2, p1, p2, k3] = self.distortion?;
+        let k = self.intrinsics;
+        let (fx, fy, cx, cy) = (
+            f64::from(k.fx),
+            f64::from(k.fy),
+            f64::from(k.cx),
+            f64::from(k.cy),
+        );
+        let mut map = Vec::with_capacity(k.width as usize * k.height as usize);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let x = (f64::from(u) - cx) / fx;
+                let y = (f64::from(v) - cy) / fy;
+                let r2 = x * x + y * y;
+                let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+                let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+                let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+                map.push([(xd * fx + cx) as f32, (yd * fy + cy) as f32]);
+            }
+        }
+        Some(map)
+    }
+}
+
+/// Bilinear resampling of colour through an undistortion map; outside the source = black.
+pub(crate) fn remap_rgb(src: &RgbImage, map: &[[f32; 2]]) -> RgbImage {
+    let (w, h) = src.size();
+    let data = map
+        .iter()
+        .map(|&[x, y]| {
+            let (x0, y0) = (x.floor(), y.floor());
+            if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
+                return [0.0; 3];
+            }
+            let (fx, fy) = (x - x0, y - y0);
+            let (xi, yi) = (x0 as u32, y0 as u32);
+            let p = |dx: u32, dy: u32| *src.get(xi + dx, yi + dy);
+            let (a, b, c, d) = (p(0, 0), p(1, 0), p(0, 1), p(1, 1));
+            std::array::from_fn(|ch| {
+                (a[ch] * (1.0 - fx) + b[ch] * fx) * (1.0 - fy)
+                    + (c[ch] * (1.0 - fx) + d[ch] * fx) * fy
+            })
+        })
+        .collect();
+    Image::from_vec(w, h, data).expect("map has one entry per pixel")
+}
+
+/// Nearest-neighbour resampling of depth (never blends across depth edges); outside = 0.
+pub(crate) fn remap_depth(src: &DepthImage, map: &[[f32; 2]]) -> DepthImage {
+    let (w, h) = src.size();
+    let data = map
+        .iter()
+        .map(|&[x, y]| {
+            let (xr, yr) = (x.round(), y.round());
+            if xr >= 0.0 && yr >= 0.0 && xr < w as f32 && yr < h as f32 {
+                *src.get(xr as u32, yr as u32)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    Image::from_vec(w, h, data).expect("map has one entry per pixel")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn camera_file_errors_name_the_problem() {
+        let dir = std::env::temp_dir().join(format!("pgslam-cam-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = "fx = 500.0\nfy = 500.0\ncx = 319.5\ncy = 239.5\nwidth = 640\nheight = 480\ndepth_scale = 1000.0\n";
+        let p = dir.join("camera.toml");
+        std::fs::write(&p, good).unwrap();
+        let cam = CameraModel::read(&p).unwrap();
+        assert_eq!(cam.depth_scale, 1000.0);
+        for (text, want) in [
+            (good.replace("fx = 500.0", "fx = -1.0"), "focal"),
+            (good.replace("depth_scale = 1000.0\n", ""), "depth_scale"),
+            (format!("{good}fps = 30\n"), "unknown field"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = CameraModel::read(&p).unwrap_err().to_string();
+            assert!(e.contains("camera.toml") && e.contains(want), "{e}");
+        }
+    }
+
+    #[test]
+    fn zero_distortion_maps_pixels_to_themselves() {
+        let cam = CameraModel {
+            intrinsics: Intrinsics::try_new(300.0, 300.0, 10.0, 8.0, 20, 16).unwrap(),
+            distortion: Some([0.0; 5]),
+            depth_scale: 5000.0,
+        };
+        let map = cam.undistort_map().unwrap();
+        assert_eq!(map[20 + 4], [4.0, 1.0]);
+        let mut img = RgbImage::new(20, 16, [0.0; 3]);
+        *img.get_mut(5, 5) = [1.0, 0.5, 0.25];
+        let out = remap_rgb(&img, &map);
+        assert_eq!(out.get(5, 5), &[1.0, 0.5, 0.25]);
+    }
+}

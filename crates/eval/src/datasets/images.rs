@@ -1,0 +1,69 @@
+//! Loading colour and depth images, with errors that name the file.
+
+use std::path::Path;
+
+use splat_core::{DepthImage, Image, RgbImage};
+
+use crate::{Error, Result};
+
+fn bad(path: &Path, reason: String) -> Error {
+    Error::Parse {
+        path: path.to_path_buf(),
+        line: 0,
+        reason,
+    }
+}
+
+fn open(path: &Path) -> Result<image::DynamicImage> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    image::load_from_memory(&bytes).map_err(|e| bad(path, format!("cannot decode image: {e}")))
+}
+
+fn check_size(path: &Path, got: (u32, u32), want: (u32, u32)) -> Result<()> {
+    if got != want {
+        return Err(bad(
+            path,
+            format!(
+                "image is {}×{}, the camera says {}×{}",
+                got.0, got.1, want.0, want.1
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// An 8-bit (or 16-bit) colour image as RGB in [0, 1].
+pub(crate) fn load_rgb(path: &Path, size: (u32, u32)) -> Result<RgbImage> {
+    let img = open(path)?.to_rgb32f();
+    check_size(path, img.dimensions(), size)?;
+    let (w, h) = img.dimensions();
+    let data = img.pixels().map(|p| p.0).collect();
+    Ok(Image::from_vec(w, h, data).expect("decoded size"))
+}
+
+/// A 16-bit depth PNG in metres (`value / depth_scale`; 0 stays 0 = invalid).
+pub(crate) fn load_depth(path: &Path, size: (u32, u32), depth_scale: f32) -> Result<DepthImage> {
+    let img = open(path)?;
+    let img = match img {
+        image::DynamicImage::ImageLuma16(i) => i,
+        other => {
+            return Err(bad(
+                path,
+                format!(
+                    "depth must be a 16-bit single-channel PNG, found {:?}",
+                    other.color()
+                ),
+            ));
+        }
+    };
+    check_size(path, img.dimensions(), size)?;
+    let (w, h) = img.dimensions();
+    let data = img
+        .pixels()
+        .map(|p| f32::from(p.0[0]) / depth_scale)
+        .collect();
+    Ok(Image::from_vec(w, h, data).expect("decoded size"))
+}
