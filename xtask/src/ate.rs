@@ -7,18 +7,37 @@ use clap::{Args, ValueEnum};
 use eval::{Alignment, Association, AteOptions, Trajectory, ate};
 
 #[derive(Clone, Copy, ValueEnum)]
-enum AlignArg {
+pub enum AlignArg {
     Se3,
     Sim3,
     None,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum AssocArg {
+pub enum AssocArg {
     /// One-to-one greedy within max-diff (TUM associate.py / evaluate_ate.py).
     Tum,
     /// Nearest timestamp from the shorter trajectory (evo).
     Nearest,
+}
+
+impl From<AlignArg> for Alignment {
+    fn from(a: AlignArg) -> Self {
+        match a {
+            AlignArg::Se3 => Alignment::Se3,
+            AlignArg::Sim3 => Alignment::Sim3,
+            AlignArg::None => Alignment::None,
+        }
+    }
+}
+
+impl From<AssocArg> for Association {
+    fn from(a: AssocArg) -> Self {
+        match a {
+            AssocArg::Tum => Association::Tum,
+            AssocArg::Nearest => Association::Nearest,
+        }
+    }
 }
 
 /// Arguments of `cargo xtask ate`.
@@ -49,45 +68,44 @@ pub fn run(a: &AteArgs) -> anyhow::Result<()> {
     let gt = Trajectory::read_tum(&a.gt)?;
     let est = Trajectory::read_tum(&a.est)?;
     let opts = AteOptions {
-        alignment: match a.align {
-            AlignArg::Se3 => Alignment::Se3,
-            AlignArg::Sim3 => Alignment::Sim3,
-            AlignArg::None => Alignment::None,
-        },
-        association: match a.assoc {
-            AssocArg::Tum => Association::Tum,
-            AssocArg::Nearest => Association::Nearest,
-        },
+        alignment: a.align.into(),
+        association: a.assoc.into(),
         max_difference_s: a.max_diff,
         offset_s: a.offset,
     };
     let r = ate(&gt, &est, &opts)
         .with_context(|| format!("ATE of {} against {}", a.est.display(), a.gt.display()))?;
-    let s = r.stats;
-    if a.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "pairs": s.pairs, "rmse": s.rmse, "mean": s.mean, "median": s.median,
-                "std": s.std, "min": s.min, "max": s.max, "sse": s.sse, "scale": r.alignment.scale,
-            })
-        );
-    } else {
-        println!("pairs   {}", s.pairs);
-        for (k, v) in [
-            ("rmse", s.rmse),
-            ("mean", s.mean),
-            ("median", s.median),
-            ("std", s.std),
-            ("min", s.min),
-            ("max", s.max),
-            ("sse", s.sse),
-        ] {
-            println!("{k:<7} {v:.6}");
-        }
-        if matches!(a.align, AlignArg::Sim3) {
-            println!("scale   {:.6}", r.alignment.scale);
-        }
-    }
+    let scale = matches!(a.align, AlignArg::Sim3).then_some(r.alignment.scale);
+    print_stats(&r.stats, a.json, scale);
     Ok(())
+}
+
+/// Prints error statistics as text lines or one JSON object; `scale` of a Sim(3) alignment.
+pub fn print_stats(s: &eval::ErrorStats, json: bool, scale: Option<f64>) {
+    if json {
+        let mut v = serde_json::json!({
+            "pairs": s.pairs, "rmse": s.rmse, "mean": s.mean, "median": s.median,
+            "std": s.std, "min": s.min, "max": s.max, "sse": s.sse,
+        });
+        if let Some(sc) = scale {
+            v["scale"] = sc.into();
+        }
+        println!("{v}");
+        return;
+    }
+    println!("pairs   {}", s.pairs);
+    for (k, v) in [
+        ("rmse", s.rmse),
+        ("mean", s.mean),
+        ("median", s.median),
+        ("std", s.std),
+        ("min", s.min),
+        ("max", s.max),
+        ("sse", s.sse),
+    ] {
+        println!("{k:<7} {v:.6}");
+    }
+    if let Some(sc) = scale {
+        println!("scale   {sc:.6}");
+    }
 }

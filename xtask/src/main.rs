@@ -1,6 +1,7 @@
 //! `cargo xtask …`: project tasks, one small module per command.
 
 mod ate;
+mod rpe;
 
 use clap::{Parser, Subcommand};
 
@@ -15,10 +16,13 @@ struct Cli {
 enum Command {
     /// Absolute trajectory error of EST against GT (TUM files), as evo_ape / evaluate_ate.py.
     Ate(ate::AteArgs),
+    /// Relative pose error of EST against GT (TUM files), as evo_rpe.
+    Rpe(rpe::RpeArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Ate(args) => ate::run(&args),
+        Command::Rpe(args) => rpe::run(&args),
     }
 }

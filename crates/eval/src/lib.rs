@@ -21,10 +21,12 @@ mod associate;
 mod ate;
 pub mod datasets;
 mod error;
+mod rpe;
 mod trajectory;
 
 pub use align::{Alignment, Similarity, umeyama};
 pub use associate::{Association, associate};
 pub use ate::{Ate, AteOptions, ErrorStats, ate};
 pub use error::{Error, Result};
+pub use rpe::{Delta, RpeComponent, RpeOptions, rpe};
 pub use trajectory::Trajectory;
