@@ -1,6 +1,7 @@
 //! `cargo xtask …`: project tasks, one small module per command.
 
 mod ate;
+mod download;
 mod rpe;
 
 use clap::{Parser, Subcommand};
@@ -16,6 +17,8 @@ struct Cli {
 enum Command {
     /// Absolute trajectory error of EST against GT (TUM files), as evo_ape / evaluate_ate.py.
     Ate(ate::AteArgs),
+    /// Download and extract benchmark sequences (TUM, Bonn, NeuMan).
+    Download(download::DownloadArgs),
     /// Relative pose error of EST against GT (TUM files), as evo_rpe.
     Rpe(rpe::RpeArgs),
 }
@@ -24,5 +27,6 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Ate(args) => ate::run(&args),
         Command::Rpe(args) => rpe::run(&args),
+        Command::Download(args) => download::run(&args),
     }
 }
