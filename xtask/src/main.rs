@@ -2,6 +2,7 @@
 
 mod ate;
 mod download;
+mod eval;
 mod rpe;
 
 use clap::{Parser, Subcommand};
@@ -17,6 +18,8 @@ struct Cli {
 enum Command {
     /// Absolute trajectory error of EST against GT (TUM files), as evo_ape / evaluate_ate.py.
     Ate(ate::AteArgs),
+    /// Score trajectories per sequence and write a Table-I-shaped report.
+    Eval(eval::EvalArgs),
     /// Download and extract benchmark sequences (TUM, Bonn, NeuMan).
     Download(download::DownloadArgs),
     /// Relative pose error of EST against GT (TUM files), as evo_rpe.
@@ -28,5 +31,6 @@ fn main() -> anyhow::Result<()> {
         Command::Ate(args) => ate::run(&args),
         Command::Rpe(args) => rpe::run(&args),
         Command::Download(args) => download::run(&args),
+        Command::Eval(args) => eval::run(&args),
     }
 }

@@ -6,7 +6,9 @@
 //! - **Association**: pairing of reference and estimate timestamps ([`Association`]).
 //! - **Alignment**: the SE(3)/Sim(3) transform that best maps the estimate onto the reference
 //!   (Umeyama), applied before the errors are measured.
-//! - **ATE**: statistics of the translation errors of the aligned pairs ([`ate`]).
+//! - **ATE**: statistics of the translation errors of the aligned pairs ([`ate`]); the same
+//!   function scores human root trajectories (e.g. against NeuMan's `humans.txt`).
+//! - **RPE**: statistics of relative-motion errors over pose pairs Δ apart ([`rpe`]).
 //!
 //! ```text
 //! reference.txt ─┐

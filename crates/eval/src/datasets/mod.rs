@@ -85,6 +85,8 @@ pub struct FrameEntry {
     pub rgb: PathBuf,
     /// Depth image.
     pub depth: PathBuf,
+    /// Precomputed person mask shipped with the dataset (NeuMan `segmentations/`), if present.
+    pub mask: Option<PathBuf>,
 }
 
 /// An opened sequence: its camera, frame list and references; frames load on demand.
@@ -225,6 +227,7 @@ impl Sequence {
                 timestamp_s: rgb[i].timestamp_s,
                 rgb: root.join(&rgb[i].file),
                 depth: root.join(&depth[j].file),
+                mask: None,
             })
             .collect();
         Ok(Self {
@@ -255,6 +258,10 @@ impl Sequence {
                 depth: root
                     .join("depth_maps")
                     .join(format!("{file}.geometric.bin")),
+                mask: [format!("{file}.npy"), file.clone()]
+                    .iter()
+                    .map(|m| root.join("segmentations").join(m))
+                    .find(|m| m.is_file()),
             });
         }
         Ok(Self {

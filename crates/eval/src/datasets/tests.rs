@@ -144,3 +144,49 @@ fn reads_the_real_tum_frames() {
     let d = (f.rgb.get(c.0, c.1)[0] - g.rgb.get(c.0, c.1)[0]).abs();
     assert!(d < 0.1, "{d}");
 }
+
+#[test]
+fn a_neuman_folder_gives_colmap_poses_and_depth() {
+    let dir = std::env::temp_dir()
+        .join(format!("pgslam-neuman-{}", std::process::id()))
+        .join("bike");
+    let _ = std::fs::remove_dir_all(&dir);
+    for sub in ["sparse", "images", "depth_maps", "segmentations"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    std::fs::write(
+        dir.join("sparse/cameras.txt"),
+        "1 PINHOLE 8 6 10 10 3.5 2.5\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("sparse/images.txt"),
+        "1 1 0 0 0 0 0 0 1 00000.png\n\n2 1 0 0 0 -1 0 0 1 00001.png\n\n",
+    )
+    .unwrap();
+    for i in 0..2 {
+        image::RgbImage::new(8, 6)
+            .save(dir.join(format!("images/0000{i}.png")))
+            .unwrap();
+        let mut bin = b"8&6&1&".to_vec();
+        for _ in 0..48 {
+            bin.extend_from_slice(&2.5f32.to_le_bytes());
+        }
+        std::fs::write(
+            dir.join(format!("depth_maps/0000{i}.png.geometric.bin")),
+            bin,
+        )
+        .unwrap();
+    }
+    image::GrayImage::new(8, 6)
+        .save(dir.join("segmentations/00001.png"))
+        .unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    assert_eq!(seq.kind, DatasetKind::NeuMan);
+    assert_eq!(seq.len(), 2);
+    let gt = seq.groundtruth.as_ref().unwrap();
+    // camera_from_world t = (−1, 0, 0): the camera sits at x = +1.
+    assert_eq!(gt.poses[1].translation.x, 1.0);
+    assert!(seq.entries[0].mask.is_none() && seq.entries[1].mask.is_some());
+    assert_eq!(*seq.frame(1).unwrap().depth.get(4, 3), 2.5);
+}
