@@ -1,5 +1,179 @@
-//! Camera localisation for pgslam: constant-velocity initialisation and the two-stage photometric/depth pose optimisation (§VI).
+//! Camera localisation for pgslam: constant-velocity initialisation and the photometric/depth
+//! pose optimisation against the rendered background (§VI, eq. 13).
 //!
-//! Status: not built yet (issue: static GS-SLAM). Scope: stage 1 against the background (eq. 13),
-//! stage 2 with the foreground (eq. 14), and the optical-flow geometric constraint (eq. 15–17), through
-//! splat-core's pose gradient, coarse-to-fine over an image pyramid.
+//! # Concepts
+//! - **Model view**: the background Gaussians rendered at the predicted pose (colour, depth
+//!   normalised by alpha, alpha); pixels the map does not cover are invalid.
+//! - **Stage 1** (eq. 13): the pose from the background alone. Stage 2 (eq. 14, with the
+//!   foreground) and the optical-flow constraint (eq. 15–17) plug in as further
+//!   [`ResidualTerm`]s.
+//!
+//! ```text
+//! previous poses ─ constant velocity ─▶ predicted pose ─ render map ─▶ model pyramid ─┐
+//! frame ─────────────────────────────────────────────────────────────▶ frame pyramid ─┴─ Gauss–Newton/LM ─▶ pose
+//! ```
+//!
+//! The paper optimises the pose with Adam through the renderer's pose gradient; here the
+//! rendered view is aligned with analytic Jacobians (Gauss–Newton with LM damping), which
+//! converges in a handful of iterations per level (see `docs/tracking.md`).
+
+mod align;
+pub mod pyramid;
+
+use splat_core::{Camera, Frame, GaussianCloud, Image, Pose, RenderOptions, render};
+
+pub use align::{
+    Alignment, LevelPair, NormalEquations, PhotometricDepthTerm, ResidualTerm, SolverConfig, align,
+};
+
+/// Tracking options (TOML section `[tracking]`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingConfig {
+    /// Pyramid levels (each halves the resolution).
+    pub pyramid_levels: usize,
+    /// Solver stopping rules.
+    pub solver: SolverConfig,
+    /// Weight of the photometric residuals (paper λ_P).
+    pub lambda_p: f64,
+    /// Weight of the depth residuals (paper λ_D).
+    pub lambda_d: f64,
+    /// Huber threshold of the photometric residual, luminance.
+    pub huber_intensity: f64,
+    /// Huber threshold of the depth residual, metres at 1 m.
+    pub huber_depth_m: f64,
+    /// Model pixels with rendered alpha below this are treated as unmapped.
+    pub min_model_alpha: f32,
+    /// Tracking fails when fewer residuals than this fraction of the observed pixels
+    /// contribute at the finest level.
+    pub min_inlier_ratio: f64,
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        Self {
+            pyramid_levels: 3,
+            solver: SolverConfig::default(),
+            lambda_p: 0.6,
+            lambda_d: 0.4,
+            huber_intensity: 0.04,
+            huber_depth_m: 0.005,
+            min_model_alpha: 0.7,
+            min_inlier_ratio: 0.25,
+        }
+    }
+}
+
+/// The result of localising one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackResult {
+    /// `world_from_camera` of the frame (the prediction when tracking failed).
+    pub pose: Pose,
+    /// Whether the alignment passed the inlier check.
+    pub ok: bool,
+    /// Solver statistics.
+    pub alignment: Alignment,
+}
+
+/// Constant-velocity pose prediction (as ORB-SLAM2) and stage-1 localisation.
+#[derive(Clone, Debug, Default)]
+pub struct Tracker {
+    /// Configuration.
+    pub config: TrackingConfig,
+    last: Option<Pose>,
+    velocity: Option<Pose>,
+}
+
+impl Tracker {
+    /// A tracker with no history.
+    pub fn new(config: TrackingConfig) -> Self {
+        Self {
+            config,
+            last: None,
+            velocity: None,
+        }
+    }
+
+    /// The constant-velocity prediction `T_t · (T_{t−1}⁻¹ T_t)`, or the last pose.
+    pub fn predict(&self) -> Option<Pose> {
+        let last = self.last?;
+        Some(self.velocity.map_or(last, |v| last * v))
+    }
+
+    /// Records an accepted pose.
+    pub fn accept(&mut self, pose: Pose) {
+        if let Some(last) = self.last {
+            self.velocity = Some(last.inverse() * pose);
+        }
+        self.last = Some(pose);
+    }
+
+    /// Localises `frame` against the background `cloud` from the constant-velocity prediction
+    /// (or `fallback` for the first frames) and records the result.
+    ///
+    /// # Errors
+    /// A render error (invalid camera or cloud).
+    pub fn track(
+        &mut self,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        fallback: Pose,
+    ) -> splat_core::Result<TrackResult> {
+        let predicted = self.predict().unwrap_or(fallback);
+        let cfg = &self.config;
+        let levels = cfg.pyramid_levels.max(1);
+        let observed = pyramid::build(
+            pyramid::luminance(&frame.rgb),
+            frame.depth.clone(),
+            frame.intrinsics,
+            levels,
+        );
+        let model = model_pyramid(
+            cloud,
+            &Camera::from_world_pose(frame.intrinsics, predicted),
+            cfg.min_model_alpha,
+            levels,
+        )?;
+        let term = PhotometricDepthTerm {
+            lambda_p: cfg.lambda_p,
+            lambda_d: cfg.lambda_d,
+            huber_intensity: cfg.huber_intensity,
+            huber_depth_m: cfg.huber_depth_m,
+            stride: 1,
+        };
+        let alignment = align(&observed, &model, &[&term], &cfg.solver);
+        let ok =
+            alignment.inlier_ratio >= cfg.min_inlier_ratio && alignment.model_from_obs.is_finite();
+        let pose = if ok {
+            predicted * alignment.model_from_obs
+        } else {
+            predicted
+        };
+        self.accept(pose);
+        Ok(TrackResult {
+            pose,
+            ok,
+            alignment,
+        })
+    }
+}
+
+/// Renders the model view and builds its pyramid; depth is normalised by alpha and invalid
+/// where alpha < `min_alpha`.
+///
+/// # Errors
+/// A render error.
+pub fn model_pyramid(
+    cloud: &GaussianCloud,
+    camera: &Camera,
+    min_alpha: f32,
+    levels: usize,
+) -> splat_core::Result<Vec<pyramid::Level>> {
+    let out = render(cloud, camera, &RenderOptions::default())?;
+    let depth = out.normalized_depth(min_alpha);
+    let (w, h) = depth.size();
+    // Intensity where the map is empty is meaningless; depth there is 0, which excludes it.
+    let intensity = pyramid::luminance(&out.color);
+    let depth = Image::from_vec(w, h, depth.into_vec()).expect("same size");
+    Ok(pyramid::build(intensity, depth, camera.intrinsics, levels))
+}

@@ -1,0 +1,122 @@
+//! Image pyramids of intensity and depth for coarse-to-fine alignment.
+
+use splat_core::{DepthImage, Image, Intrinsics, RgbImage};
+
+/// One pyramid level: intensity, its gradients, depth, and the level's intrinsics.
+#[derive(Clone, Debug)]
+pub struct Level {
+    /// Luminance in [0, 1].
+    pub intensity: Image<f32>,
+    /// Central-difference gradients of `intensity` (0 on the border).
+    pub grad_x: Image<f32>,
+    /// See `grad_x`.
+    pub grad_y: Image<f32>,
+    /// Depth in metres, 0 = invalid.
+    pub depth: DepthImage,
+    /// Central-difference depth gradients where both neighbours are valid, else 0.
+    pub depth_grad_x: Image<f32>,
+    /// See `depth_grad_x`.
+    pub depth_grad_y: Image<f32>,
+    /// Intrinsics of this level.
+    pub intrinsics: Intrinsics,
+}
+
+/// Rec. 601 luminance.
+pub fn luminance(rgb: &RgbImage) -> Image<f32> {
+    let data = rgb
+        .as_slice()
+        .iter()
+        .map(|p| 0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2])
+        .collect();
+    Image::from_vec(rgb.width(), rgb.height(), data).expect("same size")
+}
+
+fn gradients(img: &Image<f32>, valid: impl Fn(f32) -> bool) -> (Image<f32>, Image<f32>) {
+    let (w, h) = img.size();
+    let mut gx = Image::new(w, h, 0.0f32);
+    let mut gy = Image::new(w, h, 0.0f32);
+    for y in 1..h.saturating_sub(1) {
+        for x in 1..w.saturating_sub(1) {
+            let (l, r) = (*img.get(x - 1, y), *img.get(x + 1, y));
+            let (u, d) = (*img.get(x, y - 1), *img.get(x, y + 1));
+            if valid(l) && valid(r) {
+                *gx.get_mut(x, y) = 0.5 * (r - l);
+            }
+            if valid(u) && valid(d) {
+                *gy.get_mut(x, y) = 0.5 * (d - u);
+            }
+        }
+    }
+    (gx, gy)
+}
+
+/// 2×2 box average of intensity; depth averages only valid samples (an edge keeps no mixed
+/// depth: a block with fewer than two valid samples is invalid).
+fn downsample(intensity: &Image<f32>, depth: &DepthImage) -> (Image<f32>, DepthImage) {
+    let (w, h) = (intensity.width() / 2, intensity.height() / 2);
+    let mut i2 = Image::new(w, h, 0.0f32);
+    let mut d2 = Image::new(w, h, 0.0f32);
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s, mut ds, mut n) = (0.0, 0.0, 0);
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                s += *intensity.get(2 * x + dx, 2 * y + dy);
+                let d = *depth.get(2 * x + dx, 2 * y + dy);
+                if d > 0.0 {
+                    ds += d;
+                    n += 1;
+                }
+            }
+            *i2.get_mut(x, y) = 0.25 * s;
+            *d2.get_mut(x, y) = if n >= 2 { ds / n as f32 } else { 0.0 };
+        }
+    }
+    (i2, d2)
+}
+
+/// A pyramid of `levels` levels, finest first.
+pub fn build(
+    intensity: Image<f32>,
+    depth: DepthImage,
+    intrinsics: Intrinsics,
+    levels: usize,
+) -> Vec<Level> {
+    let mut out: Vec<Level> = Vec::with_capacity(levels);
+    let (mut img, mut dep, mut k) = (intensity, depth, intrinsics);
+    for l in 0..levels {
+        if l > 0 {
+            let (i2, d2) = downsample(&img, &dep);
+            img = i2;
+            dep = d2;
+            k = k.downscaled(2);
+        }
+        let (grad_x, grad_y) = gradients(&img, |_| true);
+        let (depth_grad_x, depth_grad_y) = gradients(&dep, |d| d > 0.0);
+        out.push(Level {
+            intensity: img.clone(),
+            grad_x,
+            grad_y,
+            depth: dep.clone(),
+            depth_grad_x,
+            depth_grad_y,
+            intrinsics: k,
+        });
+    }
+    out
+}
+
+/// Bilinear sample of `img` at (x, y); `None` outside the interior.
+pub fn bilinear(img: &Image<f32>, x: f32, y: f32) -> Option<f32> {
+    let (w, h) = img.size();
+    let (x0, y0) = (x.floor(), y.floor());
+    if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
+        return None;
+    }
+    let (fx, fy) = (x - x0, y - y0);
+    let (xi, yi) = (x0 as u32, y0 as u32);
+    let a = *img.get(xi, yi);
+    let b = *img.get(xi + 1, yi);
+    let c = *img.get(xi, yi + 1);
+    let d = *img.get(xi + 1, yi + 1);
+    Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
+}
