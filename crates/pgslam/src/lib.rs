@@ -1,5 +1,18 @@
-//! PG-SLAM: photo-realistic, geometry-aware RGB-D SLAM of dynamic scenes with Gaussian splatting.
+//! PG-SLAM: photo-realistic, geometry-aware RGB-D SLAM of dynamic scenes with Gaussian
+//! splatting — the thin facade that wires the crates into one [`Pipeline`].
 //!
-//! Status: the facade is not built yet (issue: static GS-SLAM). Scope: a thin `Pipeline` that wires
-//! a dataset through tracking, background and foreground mapping into a trajectory, a Gaussian map and
-//! a summary, plus the `pgslam` binary.
+//! # Concepts
+//! Per frame (the paper's algorithm, stages not built yet marked):
+//! ```text
+//! frame ─▶ track (stage 1, eq. 13) ─▶ [segment foreground] ─▶ map background (§V-A) ─▶ [map foreground] ─▶ keyframe
+//! ```
+//! Built: static background tracking and local-map mapping. Foreground (humans, items),
+//! stage-2 tracking, the optical-flow constraint, local-map alignment and loop closure come
+//! with their issues.
+
+pub mod config;
+pub mod demo;
+mod pipeline;
+
+pub use config::{PipelineConfig, Resolution};
+pub use pipeline::{FrameReport, Pipeline, StageTimes};

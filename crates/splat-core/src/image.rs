@@ -196,6 +196,54 @@ impl Frame {
     }
 }
 
+impl Frame {
+    /// The frame at 1/`factor` resolution (pyramids, `--resolution half`): colour averaged
+    /// over `factor × factor` blocks, depth averaged over the block's valid pixels (invalid when
+    /// fewer than half are valid, so no depth is invented at holes), intrinsics via
+    /// [`Intrinsics::downscaled`].
+    ///
+    /// # Panics
+    /// If `factor` is zero or larger than the image.
+    pub fn downscaled(&self, factor: u32) -> Frame {
+        let k = self.intrinsics.downscaled(factor);
+        let (w, h) = (k.width, k.height);
+        let n = (factor * factor) as f32;
+        let mut rgb = Vec::with_capacity((w * h) as usize);
+        let mut depth = Vec::with_capacity((w * h) as usize);
+        for y in 0..h {
+            for x in 0..w {
+                let (mut c, mut d, mut valid) = ([0.0f32; 3], 0.0f32, 0u32);
+                for dy in 0..factor {
+                    for dx in 0..factor {
+                        let (sx, sy) = (x * factor + dx, y * factor + dy);
+                        let p = self.rgb.get(sx, sy);
+                        for ch in 0..3 {
+                            c[ch] += p[ch];
+                        }
+                        let z = *self.depth.get(sx, sy);
+                        if z > 0.0 {
+                            d += z;
+                            valid += 1;
+                        }
+                    }
+                }
+                rgb.push(c.map(|v| v / n));
+                depth.push(if 2 * valid >= factor * factor {
+                    d / valid as f32
+                } else {
+                    0.0
+                });
+            }
+        }
+        Frame {
+            timestamp_s: self.timestamp_s,
+            rgb: Image::from_vec(w, h, rgb).expect("sized"),
+            depth: Image::from_vec(w, h, depth).expect("sized"),
+            intrinsics: k,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +254,21 @@ mod tests {
         let img = Image::from_vec(2, 2, vec![0.0f32, 1.0, 2.0, 3.0]).unwrap();
         assert_eq!(*img.get(1, 1), 3.0);
         assert_eq!(img.row(1), &[2.0, 3.0]);
+    }
+
+    #[test]
+    fn downscaling_averages_and_keeps_holes() {
+        let k = Intrinsics::try_new(10.0, 10.0, 1.5, 1.5, 4, 4).unwrap();
+        let mut depth = DepthImage::new(4, 4, 2.0);
+        for (x, y) in [(0, 0), (1, 0), (0, 1)] {
+            *depth.get_mut(x, y) = 0.0;
+        }
+        let f = Frame::try_new(0.0, RgbImage::new(4, 4, [0.5; 3]), depth, k)
+            .unwrap()
+            .downscaled(2);
+        assert_eq!(f.depth.as_slice(), &[0.0, 2.0, 2.0, 2.0]);
+        assert_eq!(f.intrinsics.width, 2);
+        assert_eq!(f.rgb.get(1, 1), &[0.5; 3]);
     }
 
     #[test]

@@ -1,0 +1,60 @@
+//! The one configuration of a run, with the paper's defaults; TOML files override fields.
+
+use std::path::Path;
+
+use mapping_bg::MappingConfig;
+use tracking::TrackingConfig;
+
+/// Processing resolution.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Resolution {
+    /// The sensor's resolution.
+    Full,
+    /// Half in each dimension (4× fewer pixels): the CPU default.
+    Half,
+}
+
+/// Everything a run is configured by. Unknown keys in a TOML file are errors.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// Tracking and mapping resolution.
+    pub resolution: Resolution,
+    /// Every `keyframe_every`-th tracked frame becomes a keyframe of the local map.
+    pub keyframe_every: usize,
+    /// Camera localisation.
+    pub tracking: TrackingConfig,
+    /// Background mapping.
+    pub mapping: MappingConfig,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            resolution: Resolution::Half,
+            keyframe_every: 5,
+            tracking: TrackingConfig::default(),
+            mapping: MappingConfig::default(),
+        }
+    }
+}
+
+impl PipelineConfig {
+    /// Reads a TOML file over the defaults.
+    ///
+    /// # Errors
+    /// When the file cannot be read, is not TOML, or has unknown keys or bad values.
+    pub fn from_toml_file(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
+    /// The resolved configuration as TOML (written next to the results).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("the config serialises")
+    }
+}

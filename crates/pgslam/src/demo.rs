@@ -1,0 +1,128 @@
+//! The embedded default sequence: a procedurally textured room of Gaussians filmed along a
+//! smooth handheld-like path, rendered by splat-core (colour and depth), with its exact
+//! ground-truth trajectory. It lets `pgslam run` show the system working on a fresh machine
+//! with no dataset; it is not a benchmark (the data comes from the renderer the system uses).
+
+use glam::{DQuat, DVec3, Quat, Vec3};
+use splat_core::{
+    Camera, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions, render,
+};
+
+use eval::Trajectory;
+
+/// The demo room: floor, back wall and two side walls, 4 × 3 × 2.5 m.
+fn room() -> GaussianCloud {
+    let mut rng = fastrand::Rng::with_seed(11);
+    let mut c = GaussianCloud::new();
+    let step = 0.05f32;
+    let mut add = |p: Vec3, color: Vec3| {
+        // ±1 cm jitter keeps the splats' depth order stable across views.
+        let j = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 0.02;
+        c.push(GaussianInit {
+            mean: p + j,
+            scale: Vec3::splat(0.03),
+            rotation: Quat::IDENTITY,
+            opacity: 0.95,
+            color,
+        });
+    };
+    let tex = |a: f32, b: f32| {
+        Vec3::new(
+            0.5 + 0.35 * (a * 9.0).sin() * (b * 7.0).cos(),
+            0.5 + 0.35 * (a * 5.0 + b * 11.0).sin(),
+            0.5 + 0.3 * (b * 13.0 - a * 3.0).cos(),
+        )
+    };
+    let n = |len: f32| (len / step) as usize;
+    for i in 0..n(4.0) {
+        for j in 0..n(2.5) {
+            let (x, y) = (-2.0 + i as f32 * step, -1.5 + j as f32 * step);
+            add(Vec3::new(x, y, 3.0), tex(x, y)); // back wall (z = 3)
+        }
+    }
+    for i in 0..n(3.0) {
+        for j in 0..n(2.5) {
+            let (z, y) = (i as f32 * step, -1.5 + j as f32 * step);
+            add(Vec3::new(-2.0, y, z), tex(z + 3.0, y)); // left wall
+            add(Vec3::new(2.0, y, z), tex(z - 3.0, y)); // right wall
+        }
+    }
+    for i in 0..n(4.0) {
+        for j in 0..n(3.0) {
+            let (x, z) = (-2.0 + i as f32 * step, j as f32 * step);
+            add(Vec3::new(x, 1.0, z), tex(x + 7.0, z)); // floor (y down)
+        }
+    }
+    c
+}
+
+/// The demo camera path: a slow sideways sweep with a gentle pan and a little shake.
+fn path(frames: usize) -> Vec<Pose> {
+    (0..frames)
+        .map(|i| {
+            let t = i as f64 / 30.0;
+            let shake = 0.003 * (t * 17.0).sin();
+            Pose {
+                rotation: DQuat::from_rotation_y(0.15 * (t * 0.8).sin())
+                    * DQuat::from_rotation_x(0.05 * (t * 1.1).sin() + shake),
+                translation: DVec3::new(
+                    0.4 * (t * 0.6).sin(),
+                    -0.1 + 0.05 * (t * 0.9).cos(),
+                    0.3 + 0.2 * t.sin(),
+                ),
+            }
+        })
+        .collect()
+}
+
+/// The demo sequence at 320 × 240: frames (rendered lazily) and ground truth.
+pub struct Demo {
+    cloud: GaussianCloud,
+    intrinsics: Intrinsics,
+    /// Ground-truth `world_from_camera` of every frame.
+    pub groundtruth: Trajectory,
+}
+
+impl Demo {
+    /// A demo of `frames` frames at 30 Hz.
+    pub fn new(frames: usize) -> Self {
+        let mut groundtruth = Trajectory::default();
+        for (i, p) in path(frames).into_iter().enumerate() {
+            groundtruth.push(i as f64 / 30.0, p);
+        }
+        Self {
+            cloud: room(),
+            intrinsics: Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).expect("valid"),
+            groundtruth,
+        }
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.groundtruth.len()
+    }
+
+    /// Whether the demo has no frame.
+    pub fn is_empty(&self) -> bool {
+        self.groundtruth.is_empty()
+    }
+
+    /// Renders frame `i`.
+    ///
+    /// # Errors
+    /// Never for the built-in scene; a render error otherwise.
+    pub fn frame(&self, i: usize) -> splat_core::Result<Frame> {
+        let pose = self.groundtruth.poses[i];
+        let out = render(
+            &self.cloud,
+            &Camera::from_world_pose(self.intrinsics, pose),
+            &RenderOptions::default(),
+        )?;
+        Frame::try_new(
+            self.groundtruth.timestamps[i],
+            out.color.clone(),
+            out.normalized_depth(0.5),
+            self.intrinsics,
+        )
+    }
+}

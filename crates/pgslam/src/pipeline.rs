@@ -1,0 +1,143 @@
+//! The per-frame loop.
+
+use std::time::Instant;
+
+use eval::Trajectory;
+use mapping_bg::LocalMap;
+use splat_core::{Frame, GaussianCloud, Pose};
+use tracking::Tracker;
+
+use crate::{PipelineConfig, Resolution};
+
+/// Milliseconds spent per stage, summed over the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StageTimes {
+    /// Tracking (render model view + alignment).
+    pub tracking_ms: f64,
+    /// Background mapping (densification + optimisation).
+    pub mapping_ms: f64,
+}
+
+/// What happened to one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameReport {
+    /// Estimated `world_from_camera`.
+    pub pose: Pose,
+    /// Whether tracking succeeded (else the constant-velocity prediction was kept).
+    pub tracked: bool,
+    /// Whether the frame became a keyframe.
+    pub keyframe: bool,
+    /// Mean mapping loss after this frame's optimisation, if it was mapped.
+    pub mapping_loss: Option<f64>,
+}
+
+/// PG-SLAM's pipeline (static background part).
+pub struct Pipeline {
+    config: PipelineConfig,
+    tracker: Tracker,
+    finished_maps: Vec<LocalMap>,
+    map: Option<LocalMap>,
+    trajectory: Trajectory,
+    since_keyframe: usize,
+    /// Time per stage.
+    pub times: StageTimes,
+}
+
+impl Pipeline {
+    /// A pipeline with no frame yet.
+    pub fn new(config: PipelineConfig) -> Self {
+        Self {
+            tracker: Tracker::new(config.tracking),
+            config,
+            finished_maps: Vec::new(),
+            map: None,
+            trajectory: Trajectory::default(),
+            since_keyframe: 0,
+            times: StageTimes::default(),
+        }
+    }
+
+    /// Processes one frame: track, then map the background on keyframes.
+    ///
+    /// # Errors
+    /// Render errors (invalid frame intrinsics).
+    pub fn process(&mut self, frame: Frame) -> splat_core::Result<FrameReport> {
+        let cfg = self.config;
+        let frame = match cfg.resolution {
+            Resolution::Full => frame,
+            Resolution::Half => frame.downscaled(2),
+        };
+        let timestamp = frame.timestamp_s;
+        let Some(map) = self.map.as_mut() else {
+            // First frame: it defines the world frame and the first local map.
+            let t = Instant::now();
+            let mut map = LocalMap::new(0, frame, Pose::IDENTITY, &cfg.mapping);
+            let loss = map.optimize(&cfg.mapping)?;
+            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
+            self.map = Some(map);
+            self.tracker.accept(Pose::IDENTITY);
+            self.trajectory.push(timestamp, Pose::IDENTITY);
+            return Ok(FrameReport {
+                pose: Pose::IDENTITY,
+                tracked: true,
+                keyframe: true,
+                mapping_loss: Some(loss),
+            });
+        };
+
+        // Stage 1: localise against the background (eq. 13).
+        let t = Instant::now();
+        let fallback = *self
+            .trajectory
+            .poses
+            .last()
+            .expect("a pose per processed frame");
+        let track = self.tracker.track(&map.cloud, &frame, fallback)?;
+        self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.trajectory.push(timestamp, track.pose);
+
+        // Background mapping on keyframes; a failed frame never touches the map.
+        self.since_keyframe += 1;
+        let keyframe = track.ok && self.since_keyframe >= cfg.keyframe_every.max(1);
+        let mut mapping_loss = None;
+        if keyframe {
+            self.since_keyframe = 0;
+            let t = Instant::now();
+            if map.needs_new_map(&track.pose, &cfg.mapping) {
+                let id = map.id + 1;
+                let next = LocalMap::new(id, frame, track.pose, &cfg.mapping);
+                self.finished_maps.push(std::mem::replace(map, next));
+            } else {
+                map.add_keyframe(frame, track.pose, &cfg.mapping)?;
+            }
+            mapping_loss = Some(map.optimize(&cfg.mapping)?);
+            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
+        }
+        Ok(FrameReport {
+            pose: track.pose,
+            tracked: track.ok,
+            keyframe,
+            mapping_loss,
+        })
+    }
+
+    /// One pose per processed frame, `world_from_camera`, first frame at the identity.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// All local maps, the Gaussians of each tagged with its id.
+    pub fn local_maps(&self) -> impl Iterator<Item = &LocalMap> {
+        self.finished_maps.iter().chain(self.map.as_ref())
+    }
+
+    /// The background map: every local map's Gaussians together.
+    pub fn background(&self) -> GaussianCloud {
+        let mut all = GaussianCloud::new();
+        for m in self.local_maps() {
+            all.append(&m.cloud)
+                .expect("all local maps use SH degree 0");
+        }
+        all
+    }
+}
