@@ -52,8 +52,8 @@ struct RunArgs {
 
 /// Frames from a dataset or the demo, with the ground truth if any.
 enum Source {
-    Dataset(Box<Sequence>),
-    Demo(Demo),
+    Dataset(Sequence),
+    Demo(Box<Demo>),
 }
 
 impl Source {
@@ -131,11 +131,11 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
     }
     anyhow::ensure!(a.stride >= 1, "--stride must be at least 1");
     let source = match &a.seq_dir {
-        Some(dir) => Source::Dataset(Box::new(
+        Some(dir) => Source::Dataset(
             Sequence::open(dir, &OpenOptions::default())
                 .with_context(|| format!("opening {}", dir.display()))?,
-        )),
-        None => Source::Demo(Demo::new(90)),
+        ),
+        None => Source::Demo(Box::new(Demo::new(90))),
     };
     let indices: Vec<usize> = (0..source.len())
         .step_by(a.stride)
