@@ -52,7 +52,7 @@ struct RunArgs {
 
 /// Frames from a dataset or the demo, with the ground truth if any.
 enum Source {
-    Dataset(Sequence),
+    Dataset(Box<Sequence>),
     Demo(Box<Demo>),
 }
 
@@ -131,10 +131,10 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
     }
     anyhow::ensure!(a.stride >= 1, "--stride must be at least 1");
     let source = match &a.seq_dir {
-        Some(dir) => Source::Dataset(
+        Some(dir) => Source::Dataset(Box::new(
             Sequence::open(dir, &OpenOptions::default())
                 .with_context(|| format!("opening {}", dir.display()))?,
-        ),
+        )),
         None => Source::Demo(Box::new(Demo::new(90))),
     };
     let indices: Vec<usize> = (0..source.len())
