@@ -64,6 +64,10 @@ pub struct MappingConfig {
     pub max_scale_m: f32,
     /// Weight of the scale regulariser.
     pub scale_weight: f32,
+    /// Start new local maps at all. Off by default until the alignment of neighbouring local
+    /// maps (§V-B, eq. 12) exists: without it a split only loses map context (fr1_rpy head,
+    /// measured: 4.3 cm ATE with splits at 0.5 m / 50° vs 3.8 cm without).
+    pub split_local_maps: bool,
     /// A new local map starts beyond this distance from the map's first keyframe (m).
     pub new_map_translation_m: f64,
     /// … or beyond this rotation (degrees); Gaussian-SLAM uses 0.5 m / 50°.
@@ -89,6 +93,7 @@ impl Default for MappingConfig {
             prune_opacity: 0.02,
             max_scale_m: 0.1,
             scale_weight: 0.01,
+            split_local_maps: false,
             new_map_translation_m: 0.5,
             new_map_rotation_deg: 50.0,
         }
@@ -145,8 +150,12 @@ impl LocalMap {
         map
     }
 
-    /// Whether `pose` is far enough from the map's first keyframe to start a new local map.
+    /// Whether `pose` is far enough from the map's first keyframe to start a new local map
+    /// (always false unless [`MappingConfig::split_local_maps`]).
     pub fn needs_new_map(&self, pose: &Pose, cfg: &MappingConfig) -> bool {
+        if !cfg.split_local_maps {
+            return false;
+        }
         let first = self.keyframes[0].pose;
         let rel = first.inverse() * *pose;
         rel.translation.length() > cfg.new_map_translation_m

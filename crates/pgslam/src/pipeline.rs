@@ -92,7 +92,16 @@ impl Pipeline {
             .poses
             .last()
             .expect("a pose per processed frame");
-        let track = self.tracker.track(&map.cloud, &frame, fallback)?;
+        // The active local map alone has holes right after it starts; the previous map fills
+        // them until the two are aligned (§V-B).
+        let track = match self.finished_maps.last() {
+            Some(prev) => {
+                let mut both = prev.cloud.clone();
+                both.append(&map.cloud).expect("SH degree 0");
+                self.tracker.track(&both, &frame, fallback)?
+            }
+            None => self.tracker.track(&map.cloud, &frame, fallback)?,
+        };
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
         self.trajectory.push(timestamp, track.pose);
 

@@ -1,0 +1,83 @@
+//! End-to-end runs of the pipeline: the built-in demo, and the real TUM frames
+//! (`PGSLAM_DATA`).
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+
+use eval::datasets::{OpenOptions, Sequence};
+use eval::{Alignment, Association, AteOptions, Delta, RpeComponent, RpeOptions, ate, rpe};
+use pgslam::{Pipeline, PipelineConfig, demo::Demo};
+
+fn evo_ate() -> AteOptions {
+    // evo_ape tum GT EST -a --t_max_diff 0.02
+    AteOptions {
+        alignment: Alignment::Se3,
+        association: Association::Nearest,
+        max_difference_s: 0.02,
+        offset_s: 0.0,
+    }
+}
+
+#[test]
+fn the_demo_is_tracked_to_centimetres() {
+    let demo = Demo::new(45);
+    let mut p = Pipeline::new(PipelineConfig::default());
+    for i in 0..demo.len() {
+        let r = p.process(demo.frame(i).unwrap()).unwrap();
+        assert!(r.tracked, "frame {i} lost");
+    }
+    let a = ate(&demo.groundtruth, p.trajectory(), &evo_ate()).unwrap();
+    // The demo camera sweeps ~0.3 m: a tracker that stands still scores > 10 cm.
+    assert!(a.stats.rmse < 0.03, "demo ATE {} m", a.stats.rmse);
+    assert!(p.background().len() > 1000);
+}
+
+#[test]
+fn unknown_config_keys_are_errors() {
+    let dir = std::env::temp_dir().join(format!("pgslam-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("c.toml");
+    std::fs::write(&f, "keyframe_every = 3\n[mapping]\niterations = 4\n").unwrap();
+    let c = PipelineConfig::from_toml_file(&f).unwrap();
+    assert_eq!((c.keyframe_every, c.mapping.iterations), (3, 4));
+    assert_eq!(c.tracking, PipelineConfig::default().tracking);
+    std::fs::write(&f, "[mapping]\niteratons = 4\n").unwrap();
+    let e = PipelineConfig::from_toml_file(&f).unwrap_err().to_string();
+    assert!(e.contains("c.toml") && e.contains("iteratons"), "{e}");
+    // The resolved config round-trips.
+    let back: PipelineConfig = toml::from_str(&c.to_toml()).unwrap();
+    assert_eq!(back, c);
+}
+
+/// First 60 frames of fr1_rpy at half resolution. Measured here: ATE 4.6 cm, rotational RPE
+/// 0.54°/frame. A tracker that stands still scores 4.4 cm ATE on this span (the translation is
+/// small; rpy is rotation) but 2.1°/frame RPE, and a diverging one far more on both: the RPE
+/// bound is what a broken tracker cannot pass.
+#[test]
+#[ignore = "needs PGSLAM_DATA"]
+fn tracks_the_first_60_real_tum_frames() {
+    let root = PathBuf::from(std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA"))
+        .join("tum/rgbd_dataset_freiburg1_rpy_head240");
+    let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
+    let mut p = Pipeline::new(PipelineConfig::default());
+    for f in seq.frames().take(60) {
+        p.process(f.unwrap()).unwrap();
+    }
+    let gt = seq.groundtruth.as_ref().unwrap();
+    let a = ate(gt, p.trajectory(), &evo_ate()).unwrap();
+    let r = rpe(
+        gt,
+        p.trajectory(),
+        &RpeOptions {
+            delta: Delta::Frames(1),
+            component: RpeComponent::RotationDeg,
+            max_difference_s: 0.02,
+            ..RpeOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(a.stats.pairs, 60);
+    assert!(a.stats.rmse < 0.06, "ATE {} m", a.stats.rmse);
+    assert!(r.mean < 1.0, "rotational RPE {}°/frame", r.mean);
+}
