@@ -17,11 +17,13 @@
 //! rendered view is aligned with analytic Jacobians (Gauss–Newton with LM damping), which
 //! converges in a handful of iterations per level (see `docs/tracking.md`).
 
+mod adam_pose;
 mod align;
 pub mod pyramid;
 
 use splat_core::{Camera, Frame, GaussianCloud, Image, Pose, RenderOptions, render};
 
+pub use adam_pose::{AdamPoseConfig, adam_localize};
 pub use align::{
     Alignment, LevelPair, NormalEquations, PhotometricDepthTerm, ResidualTerm, SolverConfig, align,
 };
@@ -56,7 +58,8 @@ impl Default for TrackingConfig {
             solver: SolverConfig::default(),
             lambda_p: 0.6,
             lambda_d: 0.4,
-            huber_intensity: 0.04,
+            // Chosen on fr1_rpy head (ATE 3.8 → 3.0 cm going from 0.04 to 0.02; 0.01 gave 3.0).
+            huber_intensity: 0.02,
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
             min_inlier_ratio: 0.25,

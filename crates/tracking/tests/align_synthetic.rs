@@ -79,3 +79,20 @@ fn constant_velocity_extrapolates_the_last_motion() {
     let want = b * (a.inverse() * b);
     assert!((c.translation - want.translation).length() < 1e-12);
 }
+
+#[test]
+fn adam_through_the_renderer_reduces_the_pose_error() {
+    let cloud = scene();
+    let k = Intrinsics::try_new(200.0, 200.0, 79.5, 59.5, 160, 120).unwrap();
+    let truth = Pose::try_new(DQuat::from_rotation_y(0.02), DVec3::new(0.05, -0.02, 0.1)).unwrap();
+    let frame = observe(&cloud, k, truth);
+    let start = truth.perturbed(Twist::from_array([0.02, -0.01, 0.02, 0.0, 0.01, 0.0]));
+    let cfg = tracking::AdamPoseConfig {
+        iterations: 80,
+        ..tracking::AdamPoseConfig::default()
+    };
+    let (pose, _) = tracking::adam_localize(&cloud, &frame, start, &cfg).unwrap();
+    let before = (start.inverse() * truth).translation.length();
+    let after = (pose.inverse() * truth).translation.length();
+    assert!(after < 0.5 * before, "translation error {before} → {after}");
+}

@@ -1,0 +1,97 @@
+//! The paper's way to localise (§VI-A): Adam on the camera pose through the renderer's pose
+//! gradient of λ_P·L_P + λ_D·L_D (eq. 13). Kept to measure it against the Gauss–Newton
+//! alignment (see `docs/tracking.md`); the pipeline uses whichever config selects.
+
+use splat_core::loss::{depth_l1, photometric};
+use splat_core::optim::{AdamConfig, AdamState};
+use splat_core::{Camera, Frame, GaussianCloud, ImageGrads, Pose, RenderOptions, Twist, render};
+
+/// Adam pose-optimisation options.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamPoseConfig {
+    /// Iterations per frame.
+    pub iterations: usize,
+    /// Step size of the translation (m) and rotation (rad) components.
+    pub lr_translation: f32,
+    /// See `lr_translation`.
+    pub lr_rotation: f32,
+    /// Weight of L_P (paper λ_P).
+    pub lambda_p: f32,
+    /// Weight of L_D (paper λ_D).
+    pub lambda_d: f32,
+    /// λ of L_P = λ·L1 + (1 − λ)(1 − SSIM).
+    pub lambda_l1: f32,
+}
+
+impl Default for AdamPoseConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 100,
+            lr_translation: 1e-3,
+            lr_rotation: 1e-3,
+            lambda_p: 0.6,
+            lambda_d: 0.4,
+            lambda_l1: 0.8,
+        }
+    }
+}
+
+/// Optimises `world_from_camera` of `frame` from `init` with Adam; returns the pose and the
+/// final loss.
+///
+/// # Errors
+/// A render error.
+pub fn adam_localize(
+    cloud: &GaussianCloud,
+    frame: &Frame,
+    init: Pose,
+    cfg: &AdamPoseConfig,
+) -> splat_core::Result<(Pose, f64)> {
+    let mut camera_from_world = init.inverse();
+    // Separate moments per part: Adam normalises each component, so only separate states
+    // give translation and rotation their own step sizes.
+    let (mut st_t, mut st_r) = (AdamState::default(), AdamState::default());
+    let adam = AdamConfig {
+        eps: 1e-8,
+        ..AdamConfig::default()
+    };
+    let mut loss = f64::NAN;
+    for _ in 0..cfg.iterations {
+        let cam = Camera {
+            intrinsics: frame.intrinsics,
+            camera_from_world,
+        };
+        let out = render(cloud, &cam, &RenderOptions::default())?;
+        let lp = photometric(&out.color, &frame.rgb, cfg.lambda_l1, None)?;
+        let ld = depth_l1(&out.depth, &frame.depth, None)?;
+        loss = f64::from(cfg.lambda_p) * lp.value + f64::from(cfg.lambda_d) * ld.value;
+        let mut v_color = lp.grad;
+        v_color
+            .as_mut_slice()
+            .iter_mut()
+            .for_each(|g| g.iter_mut().for_each(|c| *c *= cfg.lambda_p));
+        let mut v_depth = ld.grad;
+        v_depth
+            .as_mut_slice()
+            .iter_mut()
+            .for_each(|g| *g *= cfg.lambda_d);
+        let g = out.backward(
+            cloud,
+            &ImageGrads {
+                color: Some(&v_color),
+                depth: Some(&v_depth),
+                alpha: None,
+            },
+        )?;
+        // Adam on a twist that is reset to zero after every step: the gradient is exact for
+        // the left perturbation at the current pose, and the moments carry over.
+        let grad = g.pose.to_array().map(|v| v as f32);
+        let (mut rho, mut phi) = ([0.0f32; 3], [0.0f32; 3]);
+        st_t.step(&mut rho, &grad[..3], cfg.lr_translation, &adam);
+        st_r.step(&mut phi, &grad[3..], cfg.lr_rotation, &adam);
+        let xi = [rho[0], rho[1], rho[2], phi[0], phi[1], phi[2]].map(f64::from);
+        camera_from_world = camera_from_world.perturbed(Twist::from_array(xi));
+    }
+    Ok((camera_from_world.inverse(), loss))
+}
