@@ -183,30 +183,27 @@ fn window() -> [f32; 2 * WINDOW_RADIUS + 1] {
 /// also the adjoint of itself, which the SSIM gradient relies on.
 fn blur(src: &[f32], width: usize, height: usize) -> Vec<f32> {
     let w = window();
-    let r = WINDOW_RADIUS as isize;
+    let r = WINDOW_RADIUS;
+    // Horizontal pass over a zero-padded copy of each row: a fixed 11-tap loop without bounds
+    // tests, which vectorises across x.
     let mut tmp = vec![0.0f32; src.len()];
     tmp.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        let s = &src[y * width..(y + 1) * width];
-        for (x, out) in row.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for k in -r..=r {
-                let xx = x as isize + k;
-                if xx >= 0 && (xx as usize) < width {
-                    acc += w[(k + r) as usize] * s[xx as usize];
-                }
+        let mut pad = vec![0.0f32; width + 2 * r];
+        pad[r..r + width].copy_from_slice(&src[y * width..(y + 1) * width]);
+        // Tap-major: each tap is an element-wise multiply-add over the row.
+        for (k, &wk) in w.iter().enumerate() {
+            for (out, v) in row.iter_mut().zip(&pad[k..k + width]) {
+                *out += wk * v;
             }
-            *out = acc;
         }
     });
     let mut dst = vec![0.0f32; src.len()];
     dst.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        for k in -r..=r {
-            let yy = y as isize + k;
-            if yy < 0 || yy as usize >= height {
+        for (k, &wk) in w.iter().enumerate() {
+            let Some(yy) = (y + k).checked_sub(r).filter(|&yy| yy < height) else {
                 continue;
-            }
-            let wk = w[(k + r) as usize];
-            let s = &tmp[yy as usize * width..(yy as usize + 1) * width];
+            };
+            let s = &tmp[yy * width..(yy + 1) * width];
             for (o, v) in row.iter_mut().zip(s) {
                 *o += wk * v;
             }
@@ -226,56 +223,89 @@ pub fn ssim(rendered: &RgbImage, target: &RgbImage, mask: Option<&Mask>) -> Resu
     let n_px = w * h;
     let n = (0..n_px).filter(|&i| selected(mask, i)).count();
     let g = if n > 0 { 1.0 / (3 * n) as f32 } else { 0.0 };
-    let mut value = 0.0f64;
-    let mut grad = vec![[0.0f32; 3]; n_px];
-    for c in 0..3 {
-        let x: Vec<f32> = rendered.as_slice().iter().map(|p| p[c]).collect();
-        let y: Vec<f32> = target.as_slice().iter().map(|p| p[c]).collect();
-        let mu_x = blur(&x, w, h);
-        let mu_y = blur(&y, w, h);
-        let xx = blur(&x.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
-        let yy = blur(&y.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
-        let xy = blur(
-            &x.iter().zip(&y).map(|(a, b)| a * b).collect::<Vec<_>>(),
-            w,
-            h,
-        );
-        // Per pixel: SSIM and its partials with respect to the filtered maps
-        // m1 = G*x, m2 = G*x², m3 = G*(x·y).
-        let mut d1 = vec![0.0f32; n_px];
-        let mut d2 = vec![0.0f32; n_px];
-        let mut d3 = vec![0.0f32; n_px];
-        for i in 0..n_px {
-            if !selected(mask, i) {
-                continue;
-            }
-            let (mx, my) = (mu_x[i], mu_y[i]);
-            let sxx = xx[i] - mx * mx;
-            let syy = yy[i] - my * my;
-            let sxy = xy[i] - mx * my;
-            let a = 2.0 * mx * my + SSIM_C1;
-            let b = 2.0 * sxy + SSIM_C2;
-            let cc = mx * mx + my * my + SSIM_C1;
-            let d = sxx + syy + SSIM_C2;
-            let s = a * b / (cc * d);
-            value += f64::from(s);
-            let ds_dmx = 2.0 * my * b / (cc * d) - s * 2.0 * mx / cc;
-            let ds_dsxx = -s / d;
-            let ds_dsxy = 2.0 * a / (cc * d);
-            d1[i] = g * (ds_dmx - 2.0 * mx * ds_dsxx - my * ds_dsxy);
-            d2[i] = g * ds_dsxx;
-            d3[i] = g * ds_dsxy;
-        }
-        let (b1, b2, b3) = (blur(&d1, w, h), blur(&d2, w, h), blur(&d3, w, h));
-        for i in 0..n_px {
-            grad[i][c] = b1[i] + 2.0 * x[i] * b2[i] + y[i] * b3[i];
-        }
-    }
+    // Channels are independent: run them in parallel and combine in channel order.
+    let channels: Vec<(f64, Vec<f32>)> = (0..3)
+        .into_par_iter()
+        .map(|c| {
+            let x: Vec<f32> = rendered.as_slice().iter().map(|p| p[c]).collect();
+            let y: Vec<f32> = target.as_slice().iter().map(|p| p[c]).collect();
+            ssim_channel(&x, &y, (w, h), mask, g)
+        })
+        .collect();
+    let value: f64 = channels.iter().map(|c| c.0).sum();
+    let grad = (0..n_px)
+        .map(|i| [channels[0].1[i], channels[1].1[i], channels[2].1[i]])
+        .collect();
     Ok(Loss {
         value: value * f64::from(g),
         grad: Image::from_vec(rendered.width(), rendered.height(), grad)?,
         pixels: n,
     })
+}
+
+/// Pixels per parallel work item of the SSIM map; fixed so sums do not depend on threads.
+const SSIM_CHUNK: usize = 4096;
+
+/// Σ SSIM of one channel over selected pixels, and g·d(Σ SSIM)/dx.
+fn ssim_channel(
+    x: &[f32],
+    y: &[f32],
+    (w, h): (usize, usize),
+    mask: Option<&Mask>,
+    g: f32,
+) -> (f64, Vec<f32>) {
+    let n_px = w * h;
+    let mu_x = blur(x, w, h);
+    let mu_y = blur(y, w, h);
+    let xx = blur(&x.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
+    let yy = blur(&y.iter().map(|v| v * v).collect::<Vec<_>>(), w, h);
+    let xy = blur(
+        &x.iter().zip(y).map(|(a, b)| a * b).collect::<Vec<_>>(),
+        w,
+        h,
+    );
+    // Per pixel: SSIM and its partials with respect to the filtered maps
+    // m1 = G*x, m2 = G*x², m3 = G*(x·y).
+    let mut d1 = vec![0.0f32; n_px];
+    let mut d2 = vec![0.0f32; n_px];
+    let mut d3 = vec![0.0f32; n_px];
+    let partial: Vec<f64> = d1
+        .par_chunks_mut(SSIM_CHUNK)
+        .zip(d2.par_chunks_mut(SSIM_CHUNK))
+        .zip(d3.par_chunks_mut(SSIM_CHUNK))
+        .enumerate()
+        .map(|(chunk, ((d1, d2), d3))| {
+            let mut sum = 0.0f64;
+            for j in 0..d1.len() {
+                let i = chunk * SSIM_CHUNK + j;
+                if !selected(mask, i) {
+                    continue;
+                }
+                let (mx, my) = (mu_x[i], mu_y[i]);
+                let sxx = xx[i] - mx * mx;
+                let syy = yy[i] - my * my;
+                let sxy = xy[i] - mx * my;
+                let a = 2.0 * mx * my + SSIM_C1;
+                let b = 2.0 * sxy + SSIM_C2;
+                let cc = mx * mx + my * my + SSIM_C1;
+                let d = sxx + syy + SSIM_C2;
+                let s = a * b / (cc * d);
+                sum += f64::from(s);
+                let ds_dmx = 2.0 * my * b / (cc * d) - s * 2.0 * mx / cc;
+                let ds_dsxx = -s / d;
+                let ds_dsxy = 2.0 * a / (cc * d);
+                d1[j] = g * (ds_dmx - 2.0 * mx * ds_dsxx - my * ds_dsxy);
+                d2[j] = g * ds_dsxx;
+                d3[j] = g * ds_dsxy;
+            }
+            sum
+        })
+        .collect();
+    let (b1, b2, b3) = (blur(&d1, w, h), blur(&d2, w, h), blur(&d3, w, h));
+    let grad = (0..n_px)
+        .map(|i| b1[i] + 2.0 * x[i] * b2[i] + y[i] * b3[i])
+        .collect();
+    (partial.iter().sum(), grad)
 }
 
 #[cfg(test)]
