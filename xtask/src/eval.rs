@@ -5,7 +5,7 @@
 //! paper's PG-SLAM numbers beside ours. ATE follows TUM's `evaluate_ate.py`, as the dynamic
 //! SLAM papers report it: one-to-one association within 0.02 s, SE(3) alignment.
 //!
-//! Until the pgslam pipeline can run (static SLAM issue), the estimates come from
+//! The estimates come from running pgslam on each sequence (with `--config`), or from
 //! `--est-dir`: `<est-dir>/<sequence>.txt` or `<est-dir>/<sequence>/trajectory.txt`.
 
 mod paper;
@@ -32,10 +32,11 @@ pub struct EvalArgs {
     /// Where `cargo xtask download` put the datasets.
     #[arg(long, default_value = "datasets")]
     dir: PathBuf,
-    /// Folder of estimated trajectories to score (TUM format).
+    /// Folder of estimated trajectories to score (TUM format); without it pgslam runs on each
+    /// sequence.
     #[arg(long)]
     est_dir: Option<PathBuf>,
-    /// pgslam configuration for the runs (used once the pipeline exists).
+    /// pgslam configuration (TOML) for the runs.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Where the results go.
@@ -122,18 +123,16 @@ fn estimate_for(est_dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
 }
 
 pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
-    let Some(est_dir) = &a.est_dir else {
-        bail!(
-            "running the pgslam pipeline from `cargo xtask eval` comes with the static SLAM issue; \
-             for now score existing trajectories with --est-dir DIR"
-        );
-    };
-    if let Some(c) = &a.config {
+    if let (Some(c), Some(_)) = (&a.config, &a.est_dir) {
         bail!(
             "--config {} applies to pipeline runs, which --est-dir scoring does not do",
             c.display()
         );
     }
+    let config = match &a.config {
+        Some(f) => pgslam::PipelineConfig::from_toml_file(f)?,
+        None => pgslam::PipelineConfig::default(),
+    };
     let opts = AteOptions {
         alignment: a.align.into(),
         association: a.assoc.into(),
@@ -152,9 +151,12 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
             .groundtruth
             .as_ref()
             .with_context(|| format!("{}: no ground truth", dir.display()))?;
-        let est_path = estimate_for(est_dir, &seq.name)?;
-        let est = Trajectory::read_tum(&est_path)?;
-        let r = ate(gt, &est, &opts).with_context(|| format!("ATE of {}", est_path.display()))?;
+        let est = match &a.est_dir {
+            Some(est_dir) => Trajectory::read_tum(&estimate_for(est_dir, &seq.name)?)?,
+            None => run_pipeline(&seq, config)?,
+        };
+        let r = ate(gt, &est, &opts)
+            .with_context(|| format!("ATE of the estimate for {}", seq.name))?;
         let out_traj = a.out.join(&seq.name).join("trajectory.txt");
         std::fs::create_dir_all(out_traj.parent().expect("has a parent"))?;
         est.write_tum(&out_traj)?;
@@ -176,6 +178,24 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
     write_results(&a.out, &rows)?;
     println!("{}", markdown(&rows));
     Ok(())
+}
+
+/// Runs pgslam on every frame of `seq` and returns its trajectory.
+fn run_pipeline(seq: &Sequence, config: pgslam::PipelineConfig) -> anyhow::Result<Trajectory> {
+    let start = std::time::Instant::now();
+    let mut p = pgslam::Pipeline::new(config);
+    for (i, frame) in seq.frames().enumerate() {
+        p.process(frame?)?;
+        if (i + 1) % 50 == 0 {
+            eprintln!("{}: {} / {} frames", seq.name, i + 1, seq.len());
+        }
+    }
+    eprintln!(
+        "{}: {:.2} fps",
+        seq.name,
+        seq.len() as f64 / start.elapsed().as_secs_f64()
+    );
+    Ok(p.trajectory().clone())
 }
 
 fn write_results(out: &Path, rows: &[Row]) -> anyhow::Result<()> {

@@ -88,12 +88,12 @@ fn scores_estimates_and_writes_a_table_one_shaped_report() {
             .is_file()
     );
 
-    // Without estimates: an honest error, not a silent fallback.
+    // A config file only applies to pipeline runs, not to scoring given estimates.
     let e = run(&EvalArgs {
-        est_dir: None,
+        config: Some(root.join("c.toml")),
         ..args
     })
     .unwrap_err()
     .to_string();
-    assert!(e.contains("--est-dir"), "{e}");
+    assert!(e.contains("--config"), "{e}");
 }
