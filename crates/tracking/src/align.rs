@@ -13,7 +13,7 @@ use glam::{DVec3, Vec2};
 use rayon::prelude::*;
 use splat_core::{Pose, Twist};
 
-use crate::pyramid::{Level, bilinear};
+use crate::pyramid::{Bilinear, Level};
 
 /// Accumulated 6×6 normal equations `H ξ = −g` and the robust cost, in f64.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -106,23 +106,6 @@ fn huber(r: f64, k: f64) -> (f64, f64) {
     }
 }
 
-/// Bilinear depth where all four neighbours are valid (no mixing across depth edges).
-fn depth_at(level: &Level, x: f32, y: f32) -> Option<f32> {
-    let (x0, y0) = (x.floor(), y.floor());
-    let (w, h) = level.depth.size();
-    if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
-        return None;
-    }
-    let (xi, yi) = (x0 as u32, y0 as u32);
-    let all = [(0, 0), (1, 0), (0, 1), (1, 1)]
-        .iter()
-        .all(|&(dx, dy)| *level.depth.get(xi + dx, yi + dy) > 0.0);
-    if !all {
-        return None;
-    }
-    bilinear(&level.depth, x, y)
-}
-
 impl ResidualTerm for PhotometricDepthTerm {
     fn linearize(&self, data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations {
         let obs = data.observed;
@@ -149,13 +132,14 @@ impl ResidualTerm for PhotometricDepthTerm {
                             continue;
                         }
                         let uv = km.project(p.as_vec3());
-                        let (u, v) = (uv.x, uv.y);
-                        let Some(i_m) = bilinear(&model.intensity, u, v) else {
+                        // One set of interpolation weights serves all six model images.
+                        let Some(at) = Bilinear::at(km.width, km.height, uv.x, uv.y) else {
                             continue;
                         };
-                        let Some(d_m) = depth_at(model, u, v) else {
+                        let Some(d_m) = at.sample_depth(&model.depth) else {
                             continue;
                         };
+                        let i_m = at.sample(&model.intensity);
                         // ∂(u, v)/∂p and ∂p/∂ξ = [I | −[p]×] for the left perturbation.
                         let (fx, fy) = (f64::from(km.fx), f64::from(km.fy));
                         let iz = 1.0 / p.z;
@@ -167,8 +151,8 @@ impl ResidualTerm for PhotometricDepthTerm {
                             [grad.x, grad.y, grad.z, rot.x, rot.y, rot.z]
                         };
                         // Photometric: I_m(π(p)) − I_o(x).
-                        let gx = f64::from(bilinear(&model.grad_x, u, v).unwrap_or(0.0));
-                        let gy = f64::from(bilinear(&model.grad_y, u, v).unwrap_or(0.0));
+                        let gx = f64::from(at.sample(&model.grad_x));
+                        let gy = f64::from(at.sample(&model.grad_y));
                         // Residuals are divided by their noise scale so that the two kinds
                         // are commensurable and one Huber threshold (1.345σ) serves both.
                         let si = self.huber_intensity;
@@ -177,8 +161,8 @@ impl ResidualTerm for PhotometricDepthTerm {
                         eq.add(&jac((du * gx + dv * gy) / si), r_i, self.lambda_p * wi);
                         eq.cost += self.lambda_p * ci;
                         // Depth: D_m(π(p)) − p_z, its noise growing with depth².
-                        let dgx = f64::from(bilinear(&model.depth_grad_x, u, v).unwrap_or(0.0));
-                        let dgy = f64::from(bilinear(&model.depth_grad_y, u, v).unwrap_or(0.0));
+                        let dgx = f64::from(at.sample(&model.depth_grad_x));
+                        let dgy = f64::from(at.sample(&model.depth_grad_y));
                         let sigma = self.huber_depth_m * (p.z * p.z).max(0.25);
                         let r_d = (f64::from(d_m) - p.z) / sigma;
                         let (wd, cd) = huber(r_d, HUBER_K);

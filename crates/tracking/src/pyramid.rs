@@ -105,18 +105,54 @@ pub fn build(
     out
 }
 
-/// Bilinear sample of `img` at (x, y); `None` outside the interior.
-pub fn bilinear(img: &Image<f32>, x: f32, y: f32) -> Option<f32> {
-    let (w, h) = img.size();
-    let (x0, y0) = (x.floor(), y.floor());
-    if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < w as f32 && y0 + 1.0 < h as f32) {
-        return None;
+/// Bilinear interpolation weights at one position, reusable for every image of a level
+/// (intensity, gradients, depth) so they are computed once per residual.
+#[derive(Clone, Copy, Debug)]
+pub struct Bilinear {
+    index: usize,
+    width: usize,
+    fx: f32,
+    fy: f32,
+}
+
+impl Bilinear {
+    /// Weights at (x, y) in a `width × height` image; `None` outside the interior.
+    #[inline]
+    pub fn at(width: u32, height: u32, x: f32, y: f32) -> Option<Self> {
+        let (x0, y0) = (x.floor(), y.floor());
+        if !(x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 < width as f32 && y0 + 1.0 < height as f32) {
+            return None;
+        }
+        Some(Self {
+            index: y0 as usize * width as usize + x0 as usize,
+            width: width as usize,
+            fx: x - x0,
+            fy: y - y0,
+        })
     }
-    let (fx, fy) = (x - x0, y - y0);
-    let (xi, yi) = (x0 as u32, y0 as u32);
-    let a = *img.get(xi, yi);
-    let b = *img.get(xi + 1, yi);
-    let c = *img.get(xi, yi + 1);
-    let d = *img.get(xi + 1, yi + 1);
-    Some((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy)
+
+    /// The four neighbours' values.
+    #[inline]
+    fn corners(&self, img: &Image<f32>) -> [f32; 4] {
+        let d = img.as_slice();
+        let i = self.index;
+        [d[i], d[i + 1], d[i + self.width], d[i + self.width + 1]]
+    }
+
+    /// Interpolated value of `img`.
+    #[inline]
+    pub fn sample(&self, img: &Image<f32>) -> f32 {
+        let [a, b, c, d] = self.corners(img);
+        (a * (1.0 - self.fx) + b * self.fx) * (1.0 - self.fy)
+            + (c * (1.0 - self.fx) + d * self.fx) * self.fy
+    }
+
+    /// Interpolated depth where all four neighbours are valid (no mixing across edges).
+    #[inline]
+    pub fn sample_depth(&self, depth: &Image<f32>) -> Option<f32> {
+        self.corners(depth)
+            .iter()
+            .all(|&v| v > 0.0)
+            .then(|| self.sample(depth))
+    }
 }
