@@ -15,8 +15,12 @@
 //! keyframe + pose ─ new_observation_mask ─ add Gaussians ─ optimise over keyframes (eq. 11) ─ prune
 //! ```
 //!
-//! Not built yet: ICP + appearance alignment between neighbouring local maps and loop closure
-//! (§V-B, eq. 12).
+//! - **Neighbouring local maps** (§V-B, eq. 12): [`align_neighbours`] refines the correction
+//!   ΔT_{n,n+1} by ICP on centres alternating with appearance; loop closure is not built yet.
+
+mod align;
+
+pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_cloud};
 
 use glam::{Quat, Vec2, Vec3};
 use splat_core::loss::{depth_l1, photometric};
@@ -64,14 +68,17 @@ pub struct MappingConfig {
     pub max_scale_m: f32,
     /// Weight of the scale regulariser.
     pub scale_weight: f32,
-    /// Start new local maps at all. Off by default until the alignment of neighbouring local
-    /// maps (§V-B, eq. 12) exists: without it a split only loses map context (fr1_rpy head,
-    /// measured: 4.3 cm ATE with splits at 0.5 m / 50° vs 3.8 cm without).
+    /// Start new local maps at all. Off by default: on fr1_rpy head (240 frames, half
+    /// resolution) splitting at 0.5 m / 50° measured 3.32 cm ATE without and 3.21 cm with the
+    /// eq. 12 alignment, against 3.04 cm for one map; loop closure, which makes splits pay
+    /// off on longer sequences, is not built yet.
     pub split_local_maps: bool,
     /// A new local map starts beyond this distance from the map's first keyframe (m).
     pub new_map_translation_m: f64,
     /// … or beyond this rotation (degrees); Gaussian-SLAM uses 0.5 m / 50°.
     pub new_map_rotation_deg: f64,
+    /// Alignment of a finished local map to its predecessor (eq. 12).
+    pub align: MapAlignConfig,
 }
 
 impl Default for MappingConfig {
@@ -96,6 +103,7 @@ impl Default for MappingConfig {
             split_local_maps: false,
             new_map_translation_m: 0.5,
             new_map_rotation_deg: 50.0,
+            align: MapAlignConfig::default(),
         }
     }
 }
@@ -289,6 +297,14 @@ impl LocalMap {
         }
         self.prune(cfg);
         Ok(last_losses.iter().sum::<f64>() / n_views as f64)
+    }
+
+    /// Moves the whole map (Gaussians and keyframe poses) by a correction `world' = t · world`.
+    pub fn transform(&mut self, t: &Pose) {
+        transform_cloud(&mut self.cloud, t);
+        for kf in &mut self.keyframes {
+            kf.pose = *t * kf.pose;
+        }
     }
 
     /// Removes nearly transparent and oversized Gaussians.

@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use eval::Trajectory;
-use mapping_bg::LocalMap;
+use mapping_bg::{LocalMap, align_neighbours};
 use splat_core::{Frame, GaussianCloud, Pose};
 use tracking::Tracker;
 
@@ -38,6 +38,8 @@ pub struct Pipeline {
     finished_maps: Vec<LocalMap>,
     map: Option<LocalMap>,
     trajectory: Trajectory,
+    /// Index in `trajectory` of the active map's first frame.
+    map_start: usize,
     since_keyframe: usize,
     /// Time per stage.
     pub times: StageTimes,
@@ -52,6 +54,7 @@ impl Pipeline {
             finished_maps: Vec::new(),
             map: None,
             trajectory: Trajectory::default(),
+            map_start: 0,
             since_keyframe: 0,
             times: StageTimes::default(),
         }
@@ -115,7 +118,20 @@ impl Pipeline {
             if map.needs_new_map(&track.pose, &cfg.mapping) {
                 let id = map.id + 1;
                 let next = LocalMap::new(id, frame, track.pose, &cfg.mapping);
-                self.finished_maps.push(std::mem::replace(map, next));
+                let mut finished = std::mem::replace(map, next);
+                // Eq. 12: align the finished map to its predecessor and carry the correction
+                // to everything after it (the new map, the poses since, the tracker).
+                if let Some(prev) = self.finished_maps.last() {
+                    let delta = align_neighbours(prev, &finished, &cfg.mapping.align)?;
+                    finished.transform(&delta);
+                    map.transform(&delta);
+                    for p in &mut self.trajectory.poses[self.map_start..] {
+                        *p = delta * *p;
+                    }
+                    self.tracker.correct(&delta);
+                }
+                self.finished_maps.push(finished);
+                self.map_start = self.trajectory.len() - 1;
             } else {
                 map.add_keyframe(frame, track.pose, &cfg.mapping)?;
             }

@@ -81,3 +81,28 @@ fn tracks_the_first_60_real_tum_frames() {
     assert!(a.stats.rmse < 0.06, "ATE {} m", a.stats.rmse);
     assert!(r.mean < 1.0, "rotational RPE {}°/frame", r.mean);
 }
+
+#[test]
+fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
+    let demo = Demo::new(60);
+    let mut cfg = PipelineConfig::default();
+    cfg.mapping.split_local_maps = true;
+    cfg.mapping.new_map_translation_m = 0.1;
+    let mut p = Pipeline::new(cfg);
+    for i in 0..demo.len() {
+        p.process(demo.frame(i).unwrap()).unwrap();
+    }
+    assert!(
+        p.local_maps().count() >= 3,
+        "{} local maps",
+        p.local_maps().count()
+    );
+    let ids: std::collections::BTreeSet<u32> = p.background().local_map_ids.into_iter().collect();
+    assert_eq!(ids.len(), p.local_maps().count());
+    let a = ate(&demo.groundtruth, p.trajectory(), &evo_ate()).unwrap();
+    assert!(
+        a.stats.rmse < 0.03,
+        "demo ATE with split maps {} m",
+        a.stats.rmse
+    );
+}

@@ -103,6 +103,12 @@ impl Tracker {
         Some(self.velocity.map_or(last, |v| last * v))
     }
 
+    /// Applies a map correction `world' = t · world` to the tracker's state (the velocity is
+    /// relative and unaffected).
+    pub fn correct(&mut self, t: &Pose) {
+        self.last = self.last.map(|p| *t * p);
+    }
+
     /// Records an accepted pose.
     pub fn accept(&mut self, pose: Pose) {
         if let Some(last) = self.last {
