@@ -6,9 +6,9 @@ use std::collections::HashMap;
 
 use faer::Mat;
 use glam::{DMat3, DQuat, DVec3, Vec3};
-use splat_core::loss::{depth_l1, photometric};
+use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{AdamConfig, AdamState};
-use splat_core::{Camera, GaussianCloud, ImageGrads, Pose, RenderOptions, Twist, render};
+use splat_core::{Camera, GaussianCloud, Pose, RenderOptions, Twist, render};
 
 use crate::LocalMap;
 
@@ -213,23 +213,14 @@ fn refine_appearance(
             camera_from_world: c * delta,
         };
         let out = render(moving, &cam, &RenderOptions::default())?;
-        let lp = photometric(&out.color, &kf.frame.rgb, 0.8, None)?;
-        let ld = depth_l1(&out.depth, &kf.frame.depth, None)?;
-        let mut v_color = lp.grad;
-        v_color
-            .as_mut_slice()
-            .iter_mut()
-            .for_each(|g| g.iter_mut().for_each(|v| *v *= 0.6));
-        let mut v_depth = ld.grad;
-        v_depth.as_mut_slice().iter_mut().for_each(|g| *g *= 0.4);
-        let g = out.backward(
-            moving,
-            &ImageGrads {
-                color: Some(&v_color),
-                depth: Some(&v_depth),
-                alpha: None,
-            },
+        let loss = appearance(
+            &out.color,
+            &out.depth,
+            &kf.frame.rgb,
+            &kf.frame.depth,
+            AppearanceWeights::default(),
         )?;
+        let g = out.backward(moving, &loss.grads())?;
         let eta = delta_gradient(&c, g.pose).to_array().map(|v| v as f32);
         let (mut rho, mut phi) = ([0.0f32; 3], [0.0f32; 3]);
         st_t.step(&mut rho, &eta[..3], cfg.lr_translation, &adam);

@@ -23,11 +23,10 @@ mod align;
 pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_cloud};
 
 use glam::{Quat, Vec2, Vec3};
-use splat_core::loss::{depth_l1, photometric};
+use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{GaussianAdam, GroupRates};
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, ImageGrads, Mask, Pose, RenderOptions, Result,
-    render,
+    Camera, Frame, GaussianCloud, GaussianInit, Mask, Pose, RenderOptions, Result, render,
 };
 
 /// Mapping options (TOML section `[mapping]`).
@@ -109,6 +108,14 @@ impl Default for MappingConfig {
 }
 
 impl MappingConfig {
+    fn weights(&self) -> AppearanceWeights {
+        AppearanceWeights {
+            lambda_p: self.lambda_p,
+            lambda_d: self.lambda_d,
+            lambda_l1: self.lambda_l1,
+        }
+    }
+
     fn rates(&self) -> GroupRates {
         GroupRates {
             means: Some(self.lr_means),
@@ -265,28 +272,15 @@ impl LocalMap {
             let kf = &self.keyframes[start + v];
             let cam = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
             let out = render(&self.cloud, &cam, &RenderOptions::default())?;
-            let lp = photometric(&out.color, &kf.frame.rgb, cfg.lambda_l1, None)?;
-            let ld = depth_l1(&out.depth, &kf.frame.depth, None)?;
-            last_losses[v] =
-                f64::from(cfg.lambda_p) * lp.value + f64::from(cfg.lambda_d) * ld.value;
-            let mut v_color = lp.grad;
-            v_color
-                .as_mut_slice()
-                .iter_mut()
-                .for_each(|g| g.iter_mut().for_each(|c| *c *= cfg.lambda_p));
-            let mut v_depth = ld.grad;
-            v_depth
-                .as_mut_slice()
-                .iter_mut()
-                .for_each(|g| *g *= cfg.lambda_d);
-            let mut grads = out.backward(
-                &self.cloud,
-                &ImageGrads {
-                    color: Some(&v_color),
-                    depth: Some(&v_depth),
-                    alpha: None,
-                },
+            let loss = appearance(
+                &out.color,
+                &out.depth,
+                &kf.frame.rgb,
+                &kf.frame.depth,
+                cfg.weights(),
             )?;
+            last_losses[v] = loss.value;
+            let mut grads = out.backward(&self.cloud, &loss.grads())?;
             // Scale regulariser: ½·w·Σ max(0, log s − log s_max)².
             let log_max = cfg.max_scale_m.ln();
             for (g, s) in grads.log_scales.iter_mut().zip(&self.cloud.log_scales) {

@@ -168,6 +168,78 @@ pub fn photometric(
     })
 }
 
+/// Weights of the appearance constraint λ_P·L_P + λ_D·L_D (the paper's loss everywhere).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppearanceWeights {
+    /// λ_P.
+    pub lambda_p: f32,
+    /// λ_D.
+    pub lambda_d: f32,
+    /// λ inside L_P.
+    pub lambda_l1: f32,
+}
+
+impl Default for AppearanceWeights {
+    fn default() -> Self {
+        Self {
+            lambda_p: DEFAULT_LAMBDA_P,
+            lambda_d: DEFAULT_LAMBDA_D,
+            lambda_l1: DEFAULT_LAMBDA_L1,
+        }
+    }
+}
+
+/// λ_P·L_P(colour) + λ_D·L_D(depth) and its image gradients, ready for `Render::backward`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AppearanceLoss {
+    /// The weighted loss.
+    pub value: f64,
+    /// d value / d rendered colour.
+    pub v_color: RgbImage,
+    /// d value / d rendered depth (eq. 2).
+    pub v_depth: DepthImage,
+}
+
+impl AppearanceLoss {
+    /// The gradients as backward-pass input.
+    pub fn grads(&self) -> crate::ImageGrads<'_> {
+        crate::ImageGrads {
+            color: Some(&self.v_color),
+            depth: Some(&self.v_depth),
+            alpha: None,
+        }
+    }
+}
+
+/// The appearance constraint of a render (colour, eq. 2 depth) against an observation.
+///
+/// # Errors
+/// As [`photometric`] and [`depth_l1`].
+pub fn appearance(
+    color: &RgbImage,
+    depth: &DepthImage,
+    observed_rgb: &RgbImage,
+    observed_depth: &DepthImage,
+    w: AppearanceWeights,
+) -> Result<AppearanceLoss> {
+    let lp = photometric(color, observed_rgb, w.lambda_l1, None)?;
+    let ld = depth_l1(depth, observed_depth, None)?;
+    let mut v_color = lp.grad;
+    for g in v_color.as_mut_slice() {
+        g.iter_mut().for_each(|c| *c *= w.lambda_p);
+    }
+    let mut v_depth = ld.grad;
+    v_depth
+        .as_mut_slice()
+        .iter_mut()
+        .for_each(|g| *g *= w.lambda_d);
+    Ok(AppearanceLoss {
+        value: f64::from(w.lambda_p) * lp.value + f64::from(w.lambda_d) * ld.value,
+        v_color,
+        v_depth,
+    })
+}
+
 /// The normalised 1D Gaussian window.
 fn window() -> [f32; 2 * WINDOW_RADIUS + 1] {
     let mut w: [f32; 2 * WINDOW_RADIUS + 1] = std::array::from_fn(|i| {
@@ -412,6 +484,20 @@ mod tests {
         let p = photometric(&x, &y, 0.8, None).unwrap();
         assert!((p.value - (0.8 * l + 0.2 * (1.0 - s))).abs() < 1e-6);
         assert!(photometric(&x, &y, 1.5, None).is_err());
+    }
+
+    #[test]
+    fn appearance_weights_both_terms_and_their_gradients() {
+        let (x, y) = (random_rgb(12, 10, 7), random_rgb(12, 10, 8));
+        let d = Image::new(12, 10, 2.0f32);
+        let o = Image::new(12, 10, 2.5f32);
+        let w = AppearanceWeights::default();
+        let a = appearance(&x, &d, &y, &o, w).unwrap();
+        let lp = photometric(&x, &y, w.lambda_l1, None).unwrap();
+        let ld = depth_l1(&d, &o, None).unwrap();
+        assert!((a.value - (0.6 * lp.value + 0.4 * ld.value)).abs() < 1e-6);
+        assert!((a.v_depth.as_slice()[0] - 0.4 * ld.grad.as_slice()[0]).abs() < 1e-9);
+        assert!((a.v_color.as_slice()[5][1] - 0.6 * lp.grad.as_slice()[5][1]).abs() < 1e-9);
     }
 
     #[test]

@@ -2,9 +2,9 @@
 //! gradient of λ_P·L_P + λ_D·L_D (eq. 13). Kept to measure it against the Gauss–Newton
 //! alignment (see `docs/tracking.md`); the pipeline uses whichever config selects.
 
-use splat_core::loss::{depth_l1, photometric};
+use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{AdamConfig, AdamState};
-use splat_core::{Camera, Frame, GaussianCloud, ImageGrads, Pose, RenderOptions, Twist, render};
+use splat_core::{Camera, Frame, GaussianCloud, Pose, RenderOptions, Twist, render};
 
 /// Adam pose-optimisation options.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -63,27 +63,14 @@ pub fn adam_localize(
             camera_from_world,
         };
         let out = render(cloud, &cam, &RenderOptions::default())?;
-        let lp = photometric(&out.color, &frame.rgb, cfg.lambda_l1, None)?;
-        let ld = depth_l1(&out.depth, &frame.depth, None)?;
-        loss = f64::from(cfg.lambda_p) * lp.value + f64::from(cfg.lambda_d) * ld.value;
-        let mut v_color = lp.grad;
-        v_color
-            .as_mut_slice()
-            .iter_mut()
-            .for_each(|g| g.iter_mut().for_each(|c| *c *= cfg.lambda_p));
-        let mut v_depth = ld.grad;
-        v_depth
-            .as_mut_slice()
-            .iter_mut()
-            .for_each(|g| *g *= cfg.lambda_d);
-        let g = out.backward(
-            cloud,
-            &ImageGrads {
-                color: Some(&v_color),
-                depth: Some(&v_depth),
-                alpha: None,
-            },
-        )?;
+        let weights = AppearanceWeights {
+            lambda_p: cfg.lambda_p,
+            lambda_d: cfg.lambda_d,
+            lambda_l1: cfg.lambda_l1,
+        };
+        let l = appearance(&out.color, &out.depth, &frame.rgb, &frame.depth, weights)?;
+        loss = l.value;
+        let g = out.backward(cloud, &l.grads())?;
         // Adam on a twist that is reset to zero after every step: the gradient is exact for
         // the left perturbation at the current pose, and the moments carry over.
         let grad = g.pose.to_array().map(|v| v as f32);
