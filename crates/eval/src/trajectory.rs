@@ -6,6 +6,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 use splat_core::Pose;
 
+use crate::error::{data_lines, read_text};
 use crate::{Error, Result};
 
 /// Poses `world_from_camera` (or `world_from_body`) at increasing or arbitrary timestamps.
@@ -41,14 +42,10 @@ impl Trajectory {
     /// or a zero quaternion.
     pub fn parse_tum(text: &str, path: &Path) -> Result<Self> {
         let mut t = Self::default();
-        for (i, raw) in text.lines().enumerate() {
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
+        for (n, line) in data_lines(text) {
             let bad = |reason: String| Error::Parse {
                 path: path.to_path_buf(),
-                line: i + 1,
+                line: n,
                 reason,
             };
             let v: Vec<f64> = line
@@ -83,10 +80,7 @@ impl Trajectory {
     /// # Errors
     /// [`Error::Io`] if unreadable, [`Error::Parse`] as in [`Trajectory::parse_tum`].
     pub fn read_tum(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = read_text(path)?;
         Self::parse_tum(&text, path)
     }
 

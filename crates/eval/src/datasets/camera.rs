@@ -49,10 +49,7 @@ impl CameraModel {
     /// # Errors
     /// [`Error::Io`] if unreadable, [`Error::Parse`] for bad TOML, unknown keys or invalid values.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::error::read_text(path)?;
         let bad = |line: usize, reason: String| Error::Parse {
             path: path.to_path_buf(),
             line,

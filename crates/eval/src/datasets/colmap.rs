@@ -9,25 +9,15 @@ use splat_core::{DepthImage, Image, Intrinsics, Pose};
 use super::CameraModel;
 use crate::{Error, Result};
 
-fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
 /// The first camera of `cameras.txt` (NeuMan sequences have one). Depth scale 1: COLMAP depth
 /// maps are already in reconstruction units.
 pub(crate) fn read_camera(path: &Path) -> Result<CameraModel> {
-    let text = read(path)?;
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    let text = crate::error::read_text(path)?;
+    // NeuMan sequences have one camera: the first data line.
+    if let Some((n, line)) = crate::error::data_lines(&text).next() {
         let bad = |reason: String| Error::Parse {
             path: path.to_path_buf(),
-            line: i + 1,
+            line: n,
             reason,
         };
         let w: Vec<&str> = line.split_whitespace().collect();
@@ -103,7 +93,7 @@ pub(crate) fn read_camera(path: &Path) -> Result<CameraModel> {
 
 /// `(image name, world_from_camera)` for every image of `images.txt`, sorted by name.
 pub(crate) fn read_images(path: &Path) -> Result<Vec<(String, Pose)>> {
-    let text = read(path)?;
+    let text = crate::error::read_text(path)?;
     // Each image takes two lines (pose, then its 2D points, which may be empty).
     let lines: Vec<(usize, &str)> = text
         .lines()

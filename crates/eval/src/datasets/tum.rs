@@ -18,19 +18,12 @@ pub(crate) struct ListEntry {
 /// Parses a TUM image list: `timestamp filename` per line, `#` comments, CRLF tolerated,
 /// strictly increasing timestamps.
 pub(crate) fn read_list(path: &Path) -> Result<Vec<ListEntry>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::error::read_text(path)?;
     let mut out: Vec<ListEntry> = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
+    for (n, line) in crate::error::data_lines(&text) {
         let bad = |reason: String| Error::Parse {
             path: path.to_path_buf(),
-            line: i + 1,
+            line: n,
             reason,
         };
         let mut words = line.split_whitespace();
