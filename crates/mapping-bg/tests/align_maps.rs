@@ -40,6 +40,16 @@ fn scene() -> GaussianCloud {
     c
 }
 
+/// Mean displacement of the scene's points under `t` (a pose's translation alone depends on
+/// where the world origin is).
+fn displacement(cloud: &GaussianCloud, t: &Pose) -> f64 {
+    let moved = cloud
+        .means
+        .iter()
+        .map(|m| (t.transform_point(m.as_dvec3()) - m.as_dvec3()).length());
+    moved.sum::<f64>() / cloud.len() as f64
+}
+
 fn frame(cloud: &GaussianCloud, pose: Pose) -> Frame {
     let k = Intrinsics::try_new(90.0, 90.0, 59.5, 44.5, 120, 90).unwrap();
     let out = render(
@@ -148,17 +158,7 @@ fn a_misplaced_neighbour_map_is_pulled_back() {
     transform_cloud(&mut moving.cloud, &err);
     let delta = align_neighbours(&reference, &moving, &MapAlignConfig::default()).unwrap();
     let residual = delta * err;
-    // Mean displacement of the map's points (the pose's translation alone depends on where
-    // the world origin is).
-    let displacement = |t: &Pose| {
-        cloud
-            .means
-            .iter()
-            .map(|m| (t.transform_point(m.as_dvec3()) - m.as_dvec3()).length())
-            .sum::<f64>()
-            / cloud.len() as f64
-    };
-    let (before, after) = (displacement(&err), displacement(&residual));
+    let (before, after) = (displacement(&cloud, &err), displacement(&cloud, &residual));
     assert!(
         after < 0.25 * before,
         "mean point displacement {before} m → {after} m"
@@ -181,14 +181,6 @@ fn icp_alone_reduces_the_misplacement() {
         ..MapAlignConfig::default()
     };
     let residual = align_neighbours(&reference, &moving, &icp_only).unwrap() * err;
-    let displacement = |t: &Pose| {
-        cloud
-            .means
-            .iter()
-            .map(|m| (t.transform_point(m.as_dvec3()) - m.as_dvec3()).length())
-            .sum::<f64>()
-            / cloud.len() as f64
-    };
-    let (before, after) = (displacement(&err), displacement(&residual));
+    let (before, after) = (displacement(&cloud, &err), displacement(&cloud, &residual));
     assert!(after < 0.8 * before, "ICP: {before} m → {after} m");
 }
