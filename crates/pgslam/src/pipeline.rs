@@ -71,22 +71,10 @@ impl Pipeline {
             Resolution::Half => frame.downscaled(2),
         };
         let timestamp = frame.timestamp_s;
-        let Some(map) = self.map.as_mut() else {
-            // First frame: it defines the world frame and the first local map.
-            let t = Instant::now();
-            let mut map = LocalMap::new(0, frame, Pose::IDENTITY, &cfg.mapping);
-            let loss = map.optimize(&cfg.mapping)?;
-            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
-            self.map = Some(map);
-            self.tracker.accept(Pose::IDENTITY);
-            self.trajectory.push(timestamp, Pose::IDENTITY);
-            return Ok(FrameReport {
-                pose: Pose::IDENTITY,
-                tracked: true,
-                keyframe: true,
-                mapping_loss: Some(loss),
-            });
-        };
+        if self.map.as_ref().is_none_or(|m| m.cloud.is_empty()) {
+            return self.initialize(frame);
+        }
+        let map = self.map.as_mut().expect("checked above");
 
         // Stage 1: localise against the background (eq. 13).
         let t = Instant::now();
@@ -143,6 +131,35 @@ impl Pipeline {
             tracked: track.ok,
             keyframe,
             mapping_loss,
+        })
+    }
+
+    /// Starts the active local map from `frame`: at the identity for the first frame (it
+    /// defines the world frame), else at the last pose — when the map is still empty because
+    /// earlier frames had no valid depth.
+    fn initialize(&mut self, frame: Frame) -> splat_core::Result<FrameReport> {
+        let cfg = self.config;
+        let first = self.trajectory.is_empty();
+        let pose = self
+            .trajectory
+            .poses
+            .last()
+            .copied()
+            .unwrap_or(Pose::IDENTITY);
+        let t = Instant::now();
+        let id = self.map.as_ref().map_or(0, |m| m.id);
+        let timestamp = frame.timestamp_s;
+        let mut map = LocalMap::new(id, frame, pose, &cfg.mapping);
+        let loss = map.optimize(&cfg.mapping)?;
+        self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.map = Some(map);
+        self.tracker.accept(pose);
+        self.trajectory.push(timestamp, pose);
+        Ok(FrameReport {
+            pose,
+            tracked: first,
+            keyframe: true,
+            mapping_loss: Some(loss),
         })
     }
 

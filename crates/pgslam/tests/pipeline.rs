@@ -106,3 +106,23 @@ fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
         a.stats.rmse
     );
 }
+
+#[test]
+fn frames_without_depth_do_not_break_the_pipeline() {
+    let demo = Demo::new(20);
+    let mut p = Pipeline::new(PipelineConfig::default());
+    for i in 0..demo.len() {
+        let mut f = demo.frame(i).unwrap();
+        if i < 3 {
+            // An empty depth image (sensor warming up, or a broken frame).
+            f.depth.as_mut_slice().fill(0.0);
+        }
+        p.process(f).unwrap();
+    }
+    assert_eq!(p.trajectory().len(), 20);
+    assert!(p.trajectory().poses.iter().all(|q| q.is_finite()));
+    assert!(
+        !p.background().is_empty(),
+        "the map starts once depth arrives"
+    );
+}
