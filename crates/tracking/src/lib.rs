@@ -21,7 +21,7 @@ mod adam_pose;
 mod align;
 pub mod pyramid;
 
-use splat_core::{Camera, Frame, GaussianCloud, Image, Pose, RenderOptions, render};
+use splat_core::{Camera, Frame, GaussianCloud, Pose, RenderOptions, render};
 
 pub use adam_pose::{AdamPoseConfig, adam_localize};
 pub use align::{
@@ -179,10 +179,8 @@ pub fn model_pyramid(
     levels: usize,
 ) -> splat_core::Result<Vec<pyramid::Level>> {
     let out = render(cloud, camera, &RenderOptions::default())?;
-    let depth = out.normalized_depth(min_alpha);
-    let (w, h) = depth.size();
     // Intensity where the map is empty is meaningless; depth there is 0, which excludes it.
+    let depth = out.normalized_depth(min_alpha);
     let intensity = pyramid::luminance(&out.color);
-    let depth = Image::from_vec(w, h, depth.into_vec()).expect("same size");
     Ok(pyramid::build(intensity, depth, camera.intrinsics, levels))
 }

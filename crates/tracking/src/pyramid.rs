@@ -74,33 +74,33 @@ fn downsample(intensity: &Image<f32>, depth: &DepthImage) -> (Image<f32>, DepthI
     (i2, d2)
 }
 
-/// A pyramid of `levels` levels, finest first.
+fn level(intensity: Image<f32>, depth: DepthImage, intrinsics: Intrinsics) -> Level {
+    let (grad_x, grad_y) = gradients(&intensity, |_| true);
+    let (depth_grad_x, depth_grad_y) = gradients(&depth, |d| d > 0.0);
+    Level {
+        intensity,
+        grad_x,
+        grad_y,
+        depth,
+        depth_grad_x,
+        depth_grad_y,
+        intrinsics,
+    }
+}
+
+/// A pyramid of `levels` levels (at least one), finest first.
 pub fn build(
     intensity: Image<f32>,
     depth: DepthImage,
     intrinsics: Intrinsics,
     levels: usize,
 ) -> Vec<Level> {
-    let mut out: Vec<Level> = Vec::with_capacity(levels);
-    let (mut img, mut dep, mut k) = (intensity, depth, intrinsics);
-    for l in 0..levels {
-        if l > 0 {
-            let (i2, d2) = downsample(&img, &dep);
-            img = i2;
-            dep = d2;
-            k = k.downscaled(2);
-        }
-        let (grad_x, grad_y) = gradients(&img, |_| true);
-        let (depth_grad_x, depth_grad_y) = gradients(&dep, |d| d > 0.0);
-        out.push(Level {
-            intensity: img.clone(),
-            grad_x,
-            grad_y,
-            depth: dep.clone(),
-            depth_grad_x,
-            depth_grad_y,
-            intrinsics: k,
-        });
+    let mut out = vec![level(intensity, depth, intrinsics)];
+    while out.len() < levels {
+        let prev = out.last().expect("non-empty");
+        let (i2, d2) = downsample(&prev.intensity, &prev.depth);
+        let k = prev.intrinsics.downscaled(2);
+        out.push(level(i2, d2, k));
     }
     out
 }
