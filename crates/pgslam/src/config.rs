@@ -25,6 +25,9 @@ pub struct PipelineConfig {
     pub resolution: Resolution,
     /// Every `keyframe_every`-th tracked frame becomes a keyframe of the local map.
     pub keyframe_every: usize,
+    /// After this many consecutive tracking failures a new local map is started from the
+    /// current frame at the predicted pose, so tracking can resume (0 = never).
+    pub recover_after: usize,
     /// Camera localisation.
     pub tracking: TrackingConfig,
     /// Background mapping.
@@ -36,6 +39,7 @@ impl Default for PipelineConfig {
         Self {
             resolution: Resolution::Half,
             keyframe_every: 5,
+            recover_after: 5,
             tracking: TrackingConfig::default(),
             mapping: MappingConfig::default(),
         }

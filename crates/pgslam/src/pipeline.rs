@@ -41,6 +41,7 @@ pub struct Pipeline {
     /// Index in `trajectory` of the active map's first frame.
     map_start: usize,
     since_keyframe: usize,
+    failures_in_a_row: usize,
     /// Time per stage.
     pub times: StageTimes,
 }
@@ -56,6 +57,7 @@ impl Pipeline {
             trajectory: Trajectory::default(),
             map_start: 0,
             since_keyframe: 0,
+            failures_in_a_row: 0,
             times: StageTimes::default(),
         }
     }
@@ -95,6 +97,29 @@ impl Pipeline {
         };
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
         self.trajectory.push(timestamp, track.pose);
+
+        // Lost for too long: restart mapping here rather than coasting on a stale model.
+        self.failures_in_a_row = if track.ok {
+            0
+        } else {
+            self.failures_in_a_row + 1
+        };
+        if cfg.recover_after > 0 && self.failures_in_a_row >= cfg.recover_after {
+            self.failures_in_a_row = 0;
+            self.tracker.reset_motion();
+            let t = Instant::now();
+            let next = LocalMap::new(map.id + 1, frame, track.pose, &cfg.mapping);
+            self.finished_maps.push(std::mem::replace(map, next));
+            self.map_start = self.trajectory.len() - 1;
+            let loss = map.optimize(&cfg.mapping)?;
+            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
+            return Ok(FrameReport {
+                pose: track.pose,
+                tracked: false,
+                keyframe: true,
+                mapping_loss: Some(loss),
+            });
+        }
 
         // Background mapping on keyframes; a failed frame never touches the map.
         self.since_keyframe += 1;

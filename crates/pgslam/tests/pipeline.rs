@@ -126,3 +126,48 @@ fn frames_without_depth_do_not_break_the_pipeline() {
         "the map starts once depth arrives"
     );
 }
+
+#[test]
+fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
+    let demo = Demo::new(45);
+    let mut p = Pipeline::new(PipelineConfig::default());
+    let mut rng = fastrand::Rng::with_seed(1);
+    let mut failed = 0;
+    let mut lost = Vec::new();
+    for i in 0..demo.len() {
+        let mut f = demo.frame(i).unwrap();
+        if (15..22).contains(&i) {
+            // A frame that matches nothing: noise colour, random depth.
+            for c in f.rgb.as_mut_slice() {
+                *c = [rng.f32(), rng.f32(), rng.f32()];
+            }
+            for d in f.depth.as_mut_slice() {
+                *d = 0.5 + 4.0 * rng.f32();
+            }
+        }
+        let r = p.process(f).unwrap();
+        if !r.tracked {
+            failed += 1;
+            lost.push(i);
+        }
+    }
+    // Measured: frames 15–19 and 21–30 are lost (the first restarts land on garbage or on a
+    // stale prediction), tracking is back from frame 31.
+    assert!(
+        lost.iter().all(|&i| i >= 15),
+        "lost before the garbage: {lost:?}"
+    );
+    assert!(
+        lost.iter().all(|&i| i < demo.len() - 10),
+        "not recovered by the end: {lost:?}"
+    );
+    assert!(
+        failed >= 5,
+        "{failed} failures detected on 7 garbage frames"
+    );
+    assert!(
+        p.local_maps().count() >= 2,
+        "recovery starts a new local map"
+    );
+    assert!(p.trajectory().poses.iter().all(|q| q.is_finite()));
+}

@@ -26,10 +26,13 @@ pub struct NormalEquations {
     pub cost: f64,
     /// Residuals that contributed.
     pub count: usize,
+    /// Contributing residuals within the Huber threshold (robust inliers).
+    pub inliers: usize,
 }
 
 impl NormalEquations {
     fn add(&mut self, j: &[f64; 6], r: f64, w: f64) {
+        self.inliers += usize::from(r.abs() <= HUBER_K);
         for a in 0..6 {
             self.g[a] += w * j[a] * r;
             for b in a..6 {
@@ -48,6 +51,7 @@ impl NormalEquations {
         }
         self.cost += o.cost;
         self.count += o.count;
+        self.inliers += o.inliers;
         self
     }
 }
@@ -253,7 +257,8 @@ pub struct Alignment {
     pub model_from_obs: Pose,
     /// Iterations over all levels.
     pub iterations: usize,
-    /// Residuals that contributed at the finest level, as a fraction of observed pixels.
+    /// Robust inliers (|r| ≤ 1.345σ) at the finest level, as a fraction of the residuals the
+    /// observed pixels with depth could give.
     pub inlier_ratio: f64,
     /// Mean robust cost per residual at the finest level.
     pub mean_cost: f64,
@@ -315,8 +320,8 @@ pub fn align(
     Alignment {
         model_from_obs: pose,
         iterations,
-        // Two residuals (photometric + depth) per contributing pixel.
-        inlier_ratio: last.count as f64 / (2 * valid) as f64,
+        // Two residuals (photometric + depth) per observed pixel with depth.
+        inlier_ratio: last.inliers as f64 / (2 * valid) as f64,
         mean_cost: last.cost / last.count.max(1) as f64,
     }
 }

@@ -46,8 +46,8 @@ pub struct TrackingConfig {
     pub huber_depth_m: f64,
     /// Model pixels with rendered alpha below this are treated as unmapped.
     pub min_model_alpha: f32,
-    /// Tracking fails when fewer residuals than this fraction of the observed pixels
-    /// contribute at the finest level.
+    /// Tracking fails when fewer robust inliers (|r| ≤ 1.345σ) than this fraction of the
+    /// possible residuals remain at the finest level.
     pub min_inlier_ratio: f64,
 }
 
@@ -62,7 +62,8 @@ impl Default for TrackingConfig {
             huber_intensity: 0.02,
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
-            min_inlier_ratio: 0.25,
+            // fr1_rpy head: robust inlier ratios 0.19–0.69 (median 0.42) on real frames.
+            min_inlier_ratio: 0.1,
         }
     }
 }
@@ -107,6 +108,11 @@ impl Tracker {
     /// relative and unaffected).
     pub fn correct(&mut self, t: &Pose) {
         self.last = self.last.map(|p| *t * p);
+    }
+
+    /// Forgets the motion model (after a loss: the velocity may be garbage), keeping the pose.
+    pub fn reset_motion(&mut self) {
+        self.velocity = None;
     }
 
     /// Records an accepted pose.
