@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 
 use faer::Mat;
-use glam::{DMat3, DQuat, DVec3, Vec3};
+use glam::{DVec3, Vec3};
 use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{AdamConfig, AdamState};
 use splat_core::{Camera, GaussianCloud, Pose, RenderOptions, Twist, render};
@@ -35,12 +35,13 @@ pub struct MapAlignConfig {
 impl Default for MapAlignConfig {
     fn default() -> Self {
         // Measured on the corner scene of `tests/align_maps.rs` (7.4 cm mean misplacement):
-        // appearance alone, 2×60 iterations → 1.3 cm; adding point-to-point ICP on the sparse,
-        // differently sampled centres of two maps made it worse (2.5–5.2 cm), so ICP is off
-        // by default until a point-to-plane variant exists.
+        // appearance alone (2×60 iterations) → 1.3 cm, point-to-plane ICP alone → 0.26 cm,
+        // both → 1.7 cm; on fr1_rpy with splits: 3.21 / 3.47 / 3.31 cm ATE. ICP stays on:
+        // appearance steps of Adam move ΔT by at most ~lr per iteration, so without ICP a
+        // loop correction of decimetres is out of reach.
         Self {
             alternations: 2,
-            icp_iterations: 0,
+            icp_iterations: 10,
             max_distance_m: 0.15,
             samples: 4000,
             appearance_iterations: 60,
@@ -59,15 +60,18 @@ pub fn transform_cloud(cloud: &mut GaussianCloud, t: &Pose) {
     }
 }
 
-/// Centres of `cloud` hashed into cubes of edge `cell`, for nearest-neighbour queries.
-struct Grid<'a> {
+/// Neighbours that define a reference point's plane: a splat and the 3×3 around it, plus one.
+const NORMAL_NEIGHBOURS: usize = 10;
+
+/// Centres of `cloud` hashed into cubes of edge `cell`, for neighbourhood queries.
+pub(crate) struct Grid<'a> {
     points: &'a [Vec3],
     cell: f32,
     cells: HashMap<(i32, i32, i32), Vec<u32>>,
 }
 
 impl<'a> Grid<'a> {
-    fn new(points: &'a [Vec3], cell: f32) -> Self {
+    pub(crate) fn new(points: &'a [Vec3], cell: f32) -> Self {
         let mut cells: HashMap<(i32, i32, i32), Vec<u32>> = HashMap::new();
         for (i, p) in points.iter().enumerate() {
             cells.entry(Self::key(*p, cell)).or_default().push(i as u32);
@@ -84,101 +88,146 @@ impl<'a> Grid<'a> {
         (k.x as i32, k.y as i32, k.z as i32)
     }
 
-    /// The nearest point within `cell` of `p`.
-    fn nearest(&self, p: Vec3) -> Option<Vec3> {
+    /// Indices of the points in the 3×3×3 cells around `p`.
+    fn around(&self, p: Vec3) -> impl Iterator<Item = u32> + '_ {
         let (x, y, z) = Self::key(p, self.cell);
-        let mut best: Option<(f32, Vec3)> = None;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    for &i in self
-                        .cells
-                        .get(&(x + dx, y + dy, z + dz))
-                        .into_iter()
-                        .flatten()
-                    {
-                        let q = self.points[i as usize];
-                        let d = q.distance_squared(p);
-                        if d <= self.cell * self.cell && best.is_none_or(|b| d < b.0) {
-                            best = Some((d, q));
-                        }
-                    }
+        (-1..=1)
+            .flat_map(move |dx| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dz| (dx, dy, dz))))
+            .filter_map(move |(dx, dy, dz)| self.cells.get(&(x + dx, y + dy, z + dz)))
+            .flatten()
+            .copied()
+    }
+
+    /// The index of the nearest point within `cell` of `p`.
+    pub(crate) fn nearest(&self, p: Vec3) -> Option<u32> {
+        self.around(p)
+            .map(|i| (self.points[i as usize].distance_squared(p), i))
+            .filter(|(d, _)| *d <= self.cell * self.cell)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, i)| i)
+    }
+
+    /// Distance of `p` to the reference surface: along the normal at its nearest point,
+    /// `None` where it has no near point or that point no normal.
+    pub(crate) fn plane_distance(&self, p: Vec3) -> Option<f32> {
+        let j = self.nearest(p)?;
+        let n = self.normal(j)?;
+        Some(n.dot((p - self.points[j as usize]).as_dvec3()).abs() as f32)
+    }
+
+    /// The surface normal at point `i`: the least-variance direction of its
+    /// [`NORMAL_NEIGHBOURS`] nearest neighbours, or `None` where they are too few or not
+    /// planar (an edge, a corner, a lone splat).
+    fn normal(&self, i: u32) -> Option<DVec3> {
+        let p = self.points[i as usize];
+        let mut near: Vec<(f32, DVec3)> = self
+            .around(p)
+            .map(|j| {
+                let q = self.points[j as usize];
+                (q.distance_squared(p), q.as_dvec3())
+            })
+            .collect();
+        if near.len() < NORMAL_NEIGHBOURS {
+            return None;
+        }
+        near.select_nth_unstable_by(NORMAL_NEIGHBOURS - 1, |a, b| a.0.total_cmp(&b.0));
+        let near: Vec<DVec3> = near[..NORMAL_NEIGHBOURS].iter().map(|n| n.1).collect();
+        let mean = near.iter().sum::<DVec3>() / near.len() as f64;
+        let mut cov = Mat::<f64>::zeros(3, 3);
+        for q in &near {
+            let d = *q - mean;
+            for r in 0..3 {
+                for c in 0..3 {
+                    cov[(r, c)] += d[r] * d[c];
                 }
             }
         }
-        best.map(|b| b.1)
-    }
-}
-
-/// The rigid transform minimising Σ‖dst − (R src + t)‖² (Kabsch), `None` if degenerate.
-fn kabsch(src: &[DVec3], dst: &[DVec3]) -> Option<Pose> {
-    let n = src.len();
-    if n < 3 {
-        return None;
-    }
-    let (ms, md) = (
-        src.iter().sum::<DVec3>() / n as f64,
-        dst.iter().sum::<DVec3>() / n as f64,
-    );
-    let mut cov = Mat::<f64>::zeros(3, 3);
-    for (s, d) in src.iter().zip(dst) {
-        let (a, b) = (*s - ms, *d - md);
-        for i in 0..3 {
-            for j in 0..3 {
-                cov[(i, j)] += b[i] * a[j];
-            }
+        let eig = cov.self_adjoint_eigen(faer::Side::Lower).ok()?;
+        let s = eig.S().column_vector();
+        // Eigenvalues ascend: planar when the smallest is well below the middle one.
+        if !(s[0] < 0.25 * s[1]) {
+            return None;
         }
+        let u = eig.U();
+        Some(DVec3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]))
     }
-    let svd = cov.svd().ok()?;
-    let (u, v) = (svd.U(), svd.V());
-    let g = |m: faer::MatRef<f64>| {
-        DMat3::from_cols_array(&[
-            m[(0, 0)],
-            m[(1, 0)],
-            m[(2, 0)],
-            m[(0, 1)],
-            m[(1, 1)],
-            m[(2, 1)],
-            m[(0, 2)],
-            m[(1, 2)],
-            m[(2, 2)],
-        ])
-    };
-    let (u, v) = (g(u), g(v));
-    let s = if u.determinant() * v.determinant() < 0.0 {
-        DVec3::new(1.0, 1.0, -1.0)
-    } else {
-        DVec3::ONE
-    };
-    let r = u * DMat3::from_diagonal(s) * v.transpose();
-    let rotation = DQuat::from_mat3(&r).normalize();
-    Some(Pose {
-        rotation,
-        translation: md - r * ms,
-    })
 }
 
-/// Point-to-point ICP of the moving centres (already moved by `delta`) onto the reference.
+/// Point-to-plane ICP (Gauss–Newton on the left twist of ΔT) of the moving centres onto the
+/// reference surface, whose normals come from the reference centres' neighbourhoods.
 fn icp(reference: &Grid<'_>, moving: &[Vec3], mut delta: Pose, cfg: &MapAlignConfig) -> Pose {
     let stride = (moving.len() / cfg.samples.max(1)).max(1);
+    let mut normals: HashMap<u32, Option<DVec3>> = HashMap::new();
+    // Huber scale of the plane distance: a third of the correspondence radius.
+    let k = f64::from(cfg.max_distance_m) / 3.0;
     for _ in 0..cfg.icp_iterations {
-        let (mut src, mut dst) = (Vec::new(), Vec::new());
+        let mut h = Mat::<f64>::zeros(6, 6);
+        let mut g = Mat::<f64>::zeros(6, 1);
+        let mut n_pairs = 0usize;
         for p in moving.iter().step_by(stride) {
             let q = delta.transform_point(p.as_dvec3());
-            if let Some(n) = reference.nearest(q.as_vec3()) {
-                src.push(q);
-                dst.push(n.as_dvec3());
+            let Some(j) = reference.nearest(q.as_vec3()) else {
+                continue;
+            };
+            let Some(n) = *normals.entry(j).or_insert_with(|| reference.normal(j)) else {
+                continue;
+            };
+            let r = n.dot(q - reference.points[j as usize].as_dvec3());
+            // ∂(n·q)/∂[ρ, φ] for q ← exp([ρ, φ])·q: [n, q × n].
+            let jac = {
+                let c = q.cross(n);
+                [n.x, n.y, n.z, c.x, c.y, c.z]
+            };
+            let w = if r.abs() <= k { 1.0 } else { k / r.abs() };
+            for a in 0..6 {
+                g[(a, 0)] += w * jac[a] * r;
+                for b in 0..6 {
+                    h[(a, b)] += w * jac[a] * jac[b];
+                }
             }
+            n_pairs += 1;
         }
-        let Some(step) = kabsch(&src, &dst) else {
+        if n_pairs < 6 {
+            break;
+        }
+        let Some(step) = constrained_step(&h, &g) else {
             break;
         };
-        delta = step * delta;
-        if step.translation.length() < 1e-5 && step.angle_rad() < 1e-5 {
+        let xi = Twist::from_array(step);
+        delta = Pose::exp(xi) * delta;
+        if xi.rho.length() < 1e-5 && xi.phi.length() < 1e-5 {
             break;
         }
     }
     delta
+}
+
+/// Eigenvalues of the ICP normal matrix below this fraction of the largest mark directions
+/// that the planes do not constrain.
+const DEGENERATE_EIGEN_RATIO: f64 = 1e-2;
+
+/// The Gauss–Newton step −H⁻¹g restricted to the directions the planes constrain: a wall
+/// seen alone leaves sliding along it free, and there the step would follow noise
+/// (degeneracy-aware ICP, Zhang et al. ICRA 2016); those directions are left to the
+/// appearance term.
+fn constrained_step(h: &Mat<f64>, g: &Mat<f64>) -> Option<[f64; 6]> {
+    let eig = h.self_adjoint_eigen(faer::Side::Lower).ok()?;
+    let (s, u) = (eig.S().column_vector(), eig.U());
+    let largest = s[5];
+    if !(largest > 0.0) {
+        return None;
+    }
+    let mut step = [0.0; 6];
+    for k in 0..6 {
+        if s[k] < DEGENERATE_EIGEN_RATIO * largest {
+            continue;
+        }
+        let proj = (0..6).map(|a| u[(a, k)] * g[(a, 0)]).sum::<f64>() / s[k];
+        for (a, st) in step.iter_mut().enumerate() {
+            *st -= proj * u[(a, k)];
+        }
+    }
+    Some(step)
 }
 
 /// dL/dη for the left perturbation ΔT ← exp(η)·ΔT, given the renderer's gradient ∇ξ for the
@@ -247,4 +296,49 @@ pub fn align_neighbours(
         delta = refine_appearance(reference, &moving.cloud, delta, cfg)?;
     }
     Ok(delta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn point_to_plane_icp_recovers_a_known_motion_of_three_planes() {
+        let mut pts = Vec::new();
+        for i in 0..40 {
+            for j in 0..40 {
+                let (a, b) = (i as f32 * 0.05, j as f32 * 0.05);
+                pts.push(Vec3::new(a, b, 2.0));
+                pts.push(Vec3::new(0.0, a, b));
+                pts.push(Vec3::new(a, 0.0, b));
+            }
+        }
+        let grid = Grid::new(&pts, 0.15);
+        let err = Pose::exp(Twist::from_array([0.03, -0.02, 0.02, 0.01, 0.015, -0.01]));
+        let moving: Vec<Vec3> = pts
+            .iter()
+            .map(|p| err.transform_point(p.as_dvec3()).as_vec3())
+            .collect();
+        let cfg = MapAlignConfig {
+            icp_iterations: 10,
+            ..MapAlignConfig::default()
+        };
+        let residual = icp(&grid, &moving, Pose::IDENTITY, &cfg) * err;
+        assert!(residual.translation.length() < 1e-5, "{residual:?}");
+        assert!(residual.angle_rad() < 1e-5, "{residual:?}");
+    }
+
+    #[test]
+    fn normals_exist_on_planes_only() {
+        let plane: Vec<Vec3> = (0..400)
+            .map(|i| Vec3::new((i % 20) as f32 * 0.05, (i / 20) as f32 * 0.05, 1.0))
+            .collect();
+        let grid = Grid::new(&plane, 0.15);
+        let n = grid.normal(210).unwrap();
+        assert!(n.z.abs() > 0.999, "{n:?}");
+        let line: Vec<Vec3> = (0..40)
+            .map(|i| Vec3::new(i as f32 * 0.05, 0.0, 1.0))
+            .collect();
+        assert!(Grid::new(&line, 0.15).normal(20).is_none());
+    }
 }

@@ -16,11 +16,16 @@
 //! ```
 //!
 //! - **Neighbouring local maps** (§V-B, eq. 12): [`align_neighbours`] refines the correction
-//!   ΔT_{n,n+1} by ICP on centres alternating with appearance; loop closure is not built yet.
+//!   ΔT_{n,n+1} by point-to-plane ICP on centres alternating with appearance.
+//! - **Loop closure** ([`detect_loop`]): a finished map overlapping an older, non-neighbouring
+//!   map is aligned to it the same way, and the correction is spread over the maps in between
+//!   by a pose graph on their anchors ([`distribute`]).
 
 mod align;
+mod loop_closure;
 
 pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_cloud};
+pub use loop_closure::{LoopClosure, LoopClosureConfig, detect_loop, distribute, fit, overlap};
 
 use glam::{Quat, Vec2, Vec3};
 use splat_core::loss::{AppearanceWeights, appearance};
@@ -68,16 +73,19 @@ pub struct MappingConfig {
     /// Weight of the scale regulariser.
     pub scale_weight: f32,
     /// Start new local maps at all. Off by default: on fr1_rpy head (240 frames, half
-    /// resolution) splitting at 0.5 m / 50° measured 3.32 cm ATE without and 3.21 cm with the
-    /// eq. 12 alignment, against 3.04 cm for one map; loop closure, which makes splits pay
-    /// off on longer sequences, is not built yet.
+    /// resolution) splitting at 0.5 m / 50° measured 3.32 cm ATE without and 3.21–3.31 cm
+    /// with the eq. 12 alignment, against 3.04 cm for one map. Splits (and with them loop
+    /// closure) pay off on long sequences, where one map grows without bound.
     pub split_local_maps: bool,
     /// A new local map starts beyond this distance from the map's first keyframe (m).
     pub new_map_translation_m: f64,
     /// … or beyond this rotation (degrees); Gaussian-SLAM uses 0.5 m / 50°.
     pub new_map_rotation_deg: f64,
-    /// Alignment of a finished local map to its predecessor (eq. 12).
+    /// Alignment of a finished local map to its predecessor (eq. 12), also used to align
+    /// a loop.
     pub align: MapAlignConfig,
+    /// Loop closure between non-consecutive local maps.
+    pub loop_closure: LoopClosureConfig,
 }
 
 impl Default for MappingConfig {
@@ -103,6 +111,7 @@ impl Default for MappingConfig {
             new_map_translation_m: 0.5,
             new_map_rotation_deg: 50.0,
             align: MapAlignConfig::default(),
+            loop_closure: LoopClosureConfig::default(),
         }
     }
 }

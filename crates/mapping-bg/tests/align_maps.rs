@@ -4,7 +4,8 @@
 
 use glam::{DQuat, DVec3, Quat, Vec3};
 use mapping_bg::{
-    LocalMap, MapAlignConfig, MappingConfig, align_neighbours, delta_gradient, transform_cloud,
+    LocalMap, LoopClosureConfig, MapAlignConfig, MappingConfig, align_neighbours, delta_gradient,
+    detect_loop, transform_cloud,
 };
 use splat_core::{
     Camera, Frame, GaussianCloud, GaussianInit, Image, ImageGrads, Intrinsics, Pose, RenderOptions,
@@ -182,5 +183,82 @@ fn icp_alone_reduces_the_misplacement() {
     };
     let residual = align_neighbours(&reference, &moving, &icp_only).unwrap() * err;
     let (before, after) = (displacement(&cloud, &err), displacement(&cloud, &residual));
-    assert!(after < 0.8 * before, "ICP: {before} m → {after} m");
+    // Point-to-plane measured 7.4 cm → 0.17 cm here (point-to-point managed 5.2 cm).
+    assert!(after < 0.1 * before, "ICP: {before} m → {after} m");
+}
+
+/// Four local maps along an arc around the corner; the last two were built from drifted poses
+/// (the drift `err` per map after the second).
+fn drifting_maps(err: &Pose) -> (Vec<LocalMap>, Vec<Pose>) {
+    let cfg = MappingConfig::default();
+    let truth: Vec<Pose> = (0..4)
+        .map(|i| {
+            let a = f64::from(i);
+            Pose::try_new(
+                DQuat::from_rotation_y(0.06 * a),
+                DVec3::new(0.08 * a, 0.0, 0.03 * a),
+            )
+            .unwrap()
+        })
+        .collect();
+    let mut drift = Pose::IDENTITY;
+    let mut maps = Vec::new();
+    for (i, p) in truth.iter().enumerate() {
+        if i >= 2 {
+            drift = *err * drift;
+        }
+        maps.push(LocalMap::new(
+            i as u32,
+            frame(&scene(), *p),
+            drift * *p,
+            &cfg,
+        ));
+    }
+    (maps, truth)
+}
+
+#[test]
+fn a_loop_to_an_older_map_corrects_the_drifted_ones() {
+    let cloud = scene();
+    let err = Pose::exp(Twist::from_array([0.02, 0.0, -0.015, 0.0, 0.01, 0.005]));
+    let (maps, truth) = drifting_maps(&err);
+    let lc = detect_loop(
+        &maps,
+        3,
+        &LoopClosureConfig::default(),
+        &MapAlignConfig::default(),
+    )
+    .unwrap()
+    .expect("the newest map overlaps the first two");
+    assert!(lc.reference <= 1, "{lc:?}");
+    // Each corrected anchor against the truth, as the mean misplacement of the scene.
+    for (i, c) in lc.corrections.iter().enumerate() {
+        let j = lc.reference + 1 + i;
+        let anchor = maps[j].keyframes[0].pose;
+        let before = displacement(&cloud, &(anchor * truth[j].inverse()));
+        let after = displacement(&cloud, &(*c * anchor * truth[j].inverse()));
+        // Measured: map 2 3.9 → 1.0 cm, map 3 7.7 → 1.8 cm.
+        if j >= 2 {
+            assert!(after < 0.5 * before, "map {j}: {before} m → {after} m");
+        }
+    }
+}
+
+#[test]
+fn maps_that_do_not_overlap_close_no_loop() {
+    let err = Pose::exp(Twist::from_array([0.02, 0.0, -0.015, 0.0, 0.01, 0.005]));
+    let (mut maps, _) = drifting_maps(&err);
+    maps[3].transform(&Pose::exp(Twist::from_array([
+        3.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    ])));
+    let cfg = LoopClosureConfig::default();
+    assert_eq!(
+        detect_loop(&maps, 3, &cfg, &MapAlignConfig::default()).unwrap(),
+        None
+    );
+    // Neighbours are never loop candidates: map 1 is map 2's neighbour, map 0 is fine.
+    assert_eq!(
+        detect_loop(&maps[..2], 1, &cfg, &MapAlignConfig::default()).unwrap(),
+        None
+    );
 }

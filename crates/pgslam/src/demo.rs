@@ -86,8 +86,14 @@ pub struct Demo {
 impl Demo {
     /// A demo of `frames` frames at 30 Hz.
     pub fn new(frames: usize) -> Self {
+        Self::along(path(frames))
+    }
+
+    /// The demo room filmed at 30 Hz along any `world_from_camera` path (the room spans
+    /// x ∈ [−2, 2], y ∈ [−1.5, 1] (down), z ∈ [0, 3] m; the default path looks along +z).
+    pub fn along(path: Vec<Pose>) -> Self {
         let mut groundtruth = Trajectory::default();
-        for (i, p) in path(frames).into_iter().enumerate() {
+        for (i, p) in path.into_iter().enumerate() {
             groundtruth.push(i as f64 / 30.0, p);
         }
         Self {

@@ -6,9 +6,9 @@
 //! ```text
 //! frame ─▶ track (stage 1, eq. 13) ─▶ [segment foreground] ─▶ map background (§V-A) ─▶ [map foreground] ─▶ keyframe
 //! ```
-//! Built: static background tracking and local-map mapping. Foreground (humans, items),
-//! stage-2 tracking, the optical-flow constraint, local-map alignment and loop closure come
-//! with their issues.
+//! Built: static background tracking, local-map mapping, alignment of neighbouring local
+//! maps and loop closure. Foreground (humans, items), stage-2 tracking and the optical-flow
+//! constraint come with their issues.
 
 pub mod config;
 pub mod demo;

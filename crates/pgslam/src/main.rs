@@ -208,6 +208,7 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
         "peak_rss_mib": peak_rss_mib(),
         "gaussians": map.len(),
         "local_maps": pipeline.local_maps().count(),
+        "loops_closed": pipeline.loops().iter().map(|l| serde_json::json!({"reference": l.reference, "newest": l.reference + l.corrections.len(), "overlap": l.overlap, "fit": l.fit, "correction_m": l.measured.translation.length(), "correction_deg": l.measured.angle_rad().to_degrees()})).collect::<Vec<_>>(),
         "keyframes": pipeline.local_maps().map(|m| m.keyframes.len()).sum::<usize>(),
         "keyframe_psnr_db": psnr,
         "ate": ate_cm.map(|s| serde_json::json!({"pairs": s.pairs, "rmse_m": s.rmse, "mean_m": s.mean, "std_m": s.std, "max_m": s.max})),

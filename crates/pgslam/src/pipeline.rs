@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use eval::Trajectory;
-use mapping_bg::{LocalMap, align_neighbours};
+use mapping_bg::{LocalMap, LoopClosure, align_neighbours, detect_loop};
 use splat_core::{Frame, GaussianCloud, Pose};
 use tracking::Tracker;
 
@@ -38,8 +38,9 @@ pub struct Pipeline {
     finished_maps: Vec<LocalMap>,
     map: Option<LocalMap>,
     trajectory: Trajectory,
-    /// Index in `trajectory` of the active map's first frame.
-    map_start: usize,
+    /// Index in `trajectory` of each map's first frame (finished maps, then the active one).
+    map_starts: Vec<usize>,
+    loops: Vec<LoopClosure>,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -55,7 +56,8 @@ impl Pipeline {
             finished_maps: Vec::new(),
             map: None,
             trajectory: Trajectory::default(),
-            map_start: 0,
+            map_starts: vec![0],
+            loops: Vec::new(),
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
@@ -110,7 +112,7 @@ impl Pipeline {
             let t = Instant::now();
             let next = LocalMap::new(map.id + 1, frame, track.pose, &cfg.mapping);
             self.finished_maps.push(std::mem::replace(map, next));
-            self.map_start = self.trajectory.len() - 1;
+            self.map_starts.push(self.trajectory.len() - 1);
             let loss = map.optimize(&cfg.mapping)?;
             self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
             return Ok(FrameReport {
@@ -129,25 +131,11 @@ impl Pipeline {
             self.since_keyframe = 0;
             let t = Instant::now();
             if map.needs_new_map(&track.pose, &cfg.mapping) {
-                let id = map.id + 1;
-                let next = LocalMap::new(id, frame, track.pose, &cfg.mapping);
-                let mut finished = std::mem::replace(map, next);
-                // Eq. 12: align the finished map to its predecessor and carry the correction
-                // to everything after it (the new map, the poses since, the tracker).
-                if let Some(prev) = self.finished_maps.last() {
-                    let delta = align_neighbours(prev, &finished, &cfg.mapping.align)?;
-                    finished.transform(&delta);
-                    map.transform(&delta);
-                    for p in &mut self.trajectory.poses[self.map_start..] {
-                        *p = delta * *p;
-                    }
-                    self.tracker.correct(&delta);
-                }
-                self.finished_maps.push(finished);
-                self.map_start = self.trajectory.len() - 1;
+                self.split(frame, track.pose)?;
             } else {
                 map.add_keyframe(frame, track.pose, &cfg.mapping)?;
             }
+            let map = self.map.as_mut().expect("split keeps an active map");
             mapping_loss = Some(map.optimize(&cfg.mapping)?);
             self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
         }
@@ -157,6 +145,76 @@ impl Pipeline {
             keyframe,
             mapping_loss,
         })
+    }
+
+    /// Finishes the active map and starts the next one at `frame`; the finished map is aligned
+    /// to its predecessor (eq. 12), the correction carried to everything after it, and then
+    /// checked for a loop with the older maps.
+    fn split(&mut self, frame: Frame, pose: Pose) -> splat_core::Result<()> {
+        let cfg = self.config.mapping;
+        let active = self
+            .map
+            .as_mut()
+            .expect("a map exists after initialisation");
+        let next = LocalMap::new(active.id + 1, frame, pose, &cfg);
+        let finished = std::mem::replace(active, next);
+        self.finished_maps.push(finished);
+        self.map_starts.push(self.trajectory.len() - 1);
+        let n = self.finished_maps.len() - 1;
+        if n > 0 {
+            let delta = align_neighbours(
+                &self.finished_maps[n - 1],
+                &self.finished_maps[n],
+                &cfg.align,
+            )?;
+            self.correct_from(n, &delta);
+        }
+        self.close_loop()
+    }
+
+    /// Applies a correction `world' = c · world` to map `index`, the poses from its start on,
+    /// and — when it is the newest finished map — the active map and the tracker, which
+    /// continue from it.
+    fn correct_from(&mut self, index: usize, c: &Pose) {
+        let newest = index + 1 >= self.map_starts.len() - 1;
+        let end = if newest {
+            self.trajectory.len()
+        } else {
+            self.map_starts[index + 1]
+        };
+        for p in &mut self.trajectory.poses[self.map_starts[index]..end] {
+            *p = *c * *p;
+        }
+        if let Some(m) = self.finished_maps.get_mut(index) {
+            m.transform(c);
+        }
+        if newest {
+            if let Some(active) = self.map.as_mut() {
+                active.transform(c);
+            }
+            self.tracker.correct(c);
+        }
+    }
+
+    /// Loop closure (§V-B) of the newest finished map against the older ones.
+    fn close_loop(&mut self) -> splat_core::Result<()> {
+        let Some(newest) = self.finished_maps.len().checked_sub(1) else {
+            return Ok(());
+        };
+        let m = &self.config.mapping;
+        let Some(lc) = detect_loop(&self.finished_maps, newest, &m.loop_closure, &m.align)? else {
+            return Ok(());
+        };
+        for (i, c) in lc.corrections.iter().enumerate() {
+            self.correct_from(lc.reference + 1 + i, c);
+        }
+        self.loops.push(lc);
+        Ok(())
+    }
+
+    /// Loops closed so far, in order.
+    pub fn loops(&self) -> &[LoopClosure] {
+        &self.loops
     }
 
     /// Starts the active local map from `frame`: at the identity for the first frame (it

@@ -7,7 +7,9 @@ use std::path::PathBuf;
 
 use eval::datasets::{OpenOptions, Sequence};
 use eval::{Alignment, Association, AteOptions, Delta, RpeComponent, RpeOptions, ate, rpe};
+use glam::{DQuat, DVec3};
 use pgslam::{Pipeline, PipelineConfig, demo::Demo};
+use splat_core::Pose;
 
 fn evo_ate() -> AteOptions {
     // evo_ape tum GT EST -a --t_max_diff 0.02
@@ -105,6 +107,57 @@ fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
         "demo ATE with split maps {} m",
         a.stats.rmse
     );
+}
+
+/// A circle of radius 0.25 m in the x–z plane, walked twice, looking at the back wall while
+/// panning with the motion: the second lap revisits the first lap's local maps.
+fn two_laps(frames: usize) -> Vec<Pose> {
+    (0..frames)
+        .map(|i| {
+            let a = i as f64 / frames as f64 * 2.0 * std::f64::consts::TAU;
+            Pose {
+                rotation: DQuat::from_rotation_y(0.2 * a.sin()),
+                translation: DVec3::new(0.25 * a.sin(), -0.1, 0.5 - 0.25 * a.cos()),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn revisiting_an_old_local_map_closes_a_loop() {
+    let demo = Demo::along(two_laps(120));
+    let run = |loop_closure: bool| {
+        let mut cfg = PipelineConfig::default();
+        cfg.mapping.split_local_maps = true;
+        cfg.mapping.new_map_translation_m = 0.15;
+        cfg.mapping.loop_closure.enabled = loop_closure;
+        let mut p = Pipeline::new(cfg);
+        for i in 0..demo.len() {
+            p.process(demo.frame(i).unwrap()).unwrap();
+        }
+        let a = ate(&demo.groundtruth, p.trajectory(), &evo_ate()).unwrap();
+        (p, a.stats.rmse)
+    };
+    let (with, ate_with) = run(true);
+    let (without, ate_without) = run(false);
+    assert!(without.loops().is_empty());
+    let loops = with.loops();
+    assert!(
+        !loops.is_empty(),
+        "no loop in {} maps",
+        with.local_maps().count()
+    );
+    for l in loops {
+        let newest = l.reference + l.corrections.len();
+        assert!(newest >= l.reference + 2, "{l:?}");
+        assert!(l.fit >= 0.5, "{l:?}");
+    }
+    // Measured: 10 loops over 13 maps; ATE 1.83 cm with loop closure, 2.25 cm without.
+    assert!(
+        ate_with < ate_without,
+        "ATE {ate_with} m with loop closure, {ate_without} m without"
+    );
+    assert!(ate_with < 0.03, "ATE {ate_with} m");
 }
 
 #[test]
