@@ -1,0 +1,256 @@
+//! Inverse search (§2.1 of Kroeger et al.): every patch of a regular grid on I0 finds its
+//! displacement in I1 by inverse-compositional Gauss–Newton on the patch SSD, starting from
+//! the coarser level's flow or a neighbour's result (spatial propagation).
+
+use rayon::prelude::*;
+
+use crate::plane::Plane;
+
+/// One pyramid level's inputs to the search.
+pub(crate) struct SearchLevel<'a> {
+    pub i0: &'a Plane,
+    /// I1 with `border` pixels of replicated border.
+    pub i1: &'a Plane,
+    pub gx: &'a Plane,
+    pub gy: &'a Plane,
+    pub border: usize,
+}
+
+/// The patch grid and each patch's displacement.
+pub(crate) struct PatchFlow {
+    pub size: usize,
+    pub xs: Vec<usize>,
+    pub ys: Vec<usize>,
+    /// Row-major over (ys, xs).
+    pub flow: Vec<[f32; 2]>,
+}
+
+/// Top-left corners of patches of `size` every `stride` pixels, the last flush with the end.
+pub(crate) fn positions(len: usize, size: usize, stride: usize) -> Vec<usize> {
+    if len < size {
+        return Vec::new();
+    }
+    let mut v: Vec<usize> = (0..=len - size).step_by(stride.max(1)).collect();
+    if v.last() != Some(&(len - size)) {
+        v.push(len - size);
+    }
+    v
+}
+
+/// A patch's template (mean removed), centred gradients and inverse Hessian.
+struct Template {
+    t: Vec<f32>,
+    jx: Vec<f32>,
+    jy: Vec<f32>,
+    h_inv: [f32; 3],
+}
+
+impl Template {
+    fn new(level: &SearchLevel<'_>, px: usize, py: usize, ps: usize) -> Option<Self> {
+        let n = ps * ps;
+        let (mut t, mut jx, mut jy) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for y in py..py + ps {
+            let row = y * level.i0.w;
+            t.extend_from_slice(&level.i0.data[row + px..row + px + ps]);
+            jx.extend_from_slice(&level.gx.data[row + px..row + px + ps]);
+            jy.extend_from_slice(&level.gy.data[row + px..row + px + ps]);
+        }
+        // Mean normalisation makes the patch SSD blind to a local brightness offset; its
+        // Jacobian is then the gradient minus its mean.
+        for v in [&mut t, &mut jx, &mut jy] {
+            let mean = v.iter().sum::<f32>() / n as f32;
+            v.iter_mut().for_each(|a| *a -= mean);
+        }
+        let (mut hxx, mut hxy, mut hyy) = (0.0f32, 0.0f32, 0.0f32);
+        for (a, b) in jx.iter().zip(&jy) {
+            hxx += a * a;
+            hxy += a * b;
+            hyy += b * b;
+        }
+        let det = hxx * hyy - hxy * hxy;
+        // A textureless or purely one-directional patch gives no 2-D displacement.
+        if !(det > 1e-3 * (hxx + hyy).powi(2)) || !(det > 1e-6) {
+            return None;
+        }
+        Some(Self {
+            t,
+            jx,
+            jy,
+            h_inv: [hyy / det, -hxy / det, hxx / det],
+        })
+    }
+}
+
+/// Scratch buffer of one warped patch.
+struct Warp {
+    r: Vec<f32>,
+}
+
+impl Warp {
+    /// Residuals I1(x + u) − mean − T at the patch; returns the SSD. All pixels share one set
+    /// of bilinear weights because the patch moves by a single translation.
+    fn residual(
+        &mut self,
+        level: &SearchLevel<'_>,
+        tpl: &Template,
+        px: usize,
+        py: usize,
+        ps: usize,
+        u: [f32; 2],
+    ) -> f32 {
+        let b = level.border as f32;
+        let wp = level.i1.w;
+        let max_x = (level.i1.w - ps - 1) as f32;
+        let max_y = (level.i1.h - ps - 1) as f32;
+        let fx = (px as f32 + b + u[0]).clamp(0.0, max_x);
+        let fy = (py as f32 + b + u[1]).clamp(0.0, max_y);
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+        let (w00, w10, w01, w11) = (
+            (1.0 - ax) * (1.0 - ay),
+            ax * (1.0 - ay),
+            (1.0 - ax) * ay,
+            ax * ay,
+        );
+        let mut sum = 0.0f32;
+        for j in 0..ps {
+            let r0 = &level.i1.data[(y0 + j) * wp + x0..(y0 + j) * wp + x0 + ps + 1];
+            let r1 = &level.i1.data[(y0 + j + 1) * wp + x0..(y0 + j + 1) * wp + x0 + ps + 1];
+            let out = &mut self.r[j * ps..(j + 1) * ps];
+            for i in 0..ps {
+                let v = w00 * r0[i] + w10 * r0[i + 1] + w01 * r1[i] + w11 * r1[i + 1];
+                out[i] = v;
+                sum += v;
+            }
+        }
+        let mean = sum / (ps * ps) as f32;
+        let mut ssd = 0.0f32;
+        for (r, t) in self.r.iter_mut().zip(&tpl.t) {
+            *r = *r - mean - t;
+            ssd += *r * *r;
+        }
+        ssd
+    }
+
+    /// `iterations` Gauss–Newton steps from `u`; returns the lowest-SSD displacement seen and
+    /// its SSD.
+    #[allow(clippy::too_many_arguments)]
+    fn descend(
+        &mut self,
+        level: &SearchLevel<'_>,
+        tpl: &Template,
+        px: usize,
+        py: usize,
+        ps: usize,
+        mut u: [f32; 2],
+        iterations: usize,
+    ) -> ([f32; 2], f32) {
+        let mut best = (u, f32::INFINITY);
+        for _ in 0..iterations {
+            let ssd = self.residual(level, tpl, px, py, ps, u);
+            if ssd < best.1 {
+                best = (u, ssd);
+            }
+            let (mut bx, mut by) = (0.0f32, 0.0f32);
+            for ((r, jx), jy) in self.r.iter().zip(&tpl.jx).zip(&tpl.jy) {
+                bx += jx * r;
+                by += jy * r;
+            }
+            let [a, b, c] = tpl.h_inv;
+            let (dx, dy) = (a * bx + b * by, b * bx + c * by);
+            // Inverse compositional: the template's step is undone on the warp.
+            u = [u[0] - dx, u[1] - dy];
+            if dx * dx + dy * dy < 1e-6 {
+                break;
+            }
+        }
+        let ssd = self.residual(level, tpl, px, py, ps, u);
+        if ssd < best.1 {
+            best = (u, ssd);
+        }
+        best
+    }
+}
+
+/// Runs the inverse search for every patch; `init` is the dense flow at this level to start
+/// from.
+pub(crate) fn inverse_search(
+    level: &SearchLevel<'_>,
+    init: &[[f32; 2]],
+    ps: usize,
+    stride: usize,
+    iterations: usize,
+) -> PatchFlow {
+    let (w, h) = (level.i0.w, level.i0.h);
+    let xs = positions(w, ps, stride);
+    let ys = positions(h, ps, stride);
+    let nx = xs.len();
+    let mut flow = vec![[0.0f32; 2]; nx * ys.len()];
+    let first = iterations.div_ceil(2);
+    let second = iterations - first;
+    flow.par_chunks_mut(nx.max(1))
+        .zip(ys.par_iter())
+        .for_each(|(row, &py)| {
+            let mut warp = Warp {
+                r: vec![0.0; ps * ps],
+            };
+            let templates: Vec<Option<Template>> = xs
+                .iter()
+                .map(|&px| Template::new(level, px, py, ps))
+                .collect();
+            let start: Vec<[f32; 2]> = xs
+                .iter()
+                .map(|&px| init[(py + ps / 2) * w + px + ps / 2])
+                .collect();
+            // Forward pass: start from the coarser flow or the left neighbour, whichever fits.
+            let mut cost = vec![f32::INFINITY; nx];
+            for c in 0..nx {
+                let Some(tpl) = &templates[c] else {
+                    row[c] = start[c];
+                    continue;
+                };
+                let mut u = start[c];
+                if c > 0 {
+                    let own = warp.residual(level, tpl, xs[c], py, ps, u);
+                    let left = warp.residual(level, tpl, xs[c], py, ps, row[c - 1]);
+                    if left < own {
+                        u = row[c - 1];
+                    }
+                }
+                (row[c], cost[c]) = warp.descend(level, tpl, xs[c], py, ps, u, first);
+            }
+            // Backward pass: the right neighbour's result is the other candidate.
+            for c in (0..nx).rev() {
+                let Some(tpl) = &templates[c] else {
+                    continue;
+                };
+                let mut u = row[c];
+                if c + 1 < nx && second > 0 {
+                    let right = warp.residual(level, tpl, xs[c], py, ps, row[c + 1]);
+                    if right < cost[c] {
+                        u = row[c + 1];
+                    }
+                }
+                if second > 0 {
+                    (u, _) = warp.descend(level, tpl, xs[c], py, ps, u, second);
+                }
+                // A patch that wandered farther than its own size has lost its match.
+                let d = [u[0] - start[c][0], u[1] - start[c][1]];
+                row[c] = if d[0] * d[0] + d[1] * d[1] > (ps * ps) as f32 {
+                    start[c]
+                } else {
+                    u
+                };
+            }
+        });
+    PatchFlow {
+        size: ps,
+        xs,
+        ys,
+        flow,
+    }
+}
