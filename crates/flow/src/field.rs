@@ -1,5 +1,7 @@
 //! The dense flow field: a displacement (u, v) in pixels and a confidence per pixel.
 
+use rayon::prelude::*;
+
 use crate::{Error, Result};
 
 /// Dense optical flow from image A to image B: pixel (x, y) of A moves to (x + u, y + v) in
@@ -107,20 +109,46 @@ impl FlowField {
             self.width as f32 / width as f32,
             self.height as f32 / height as f32,
         );
+        // Source columns/rows, bilinear fractions and nearest index of every output
+        // column/row, computed once.
+        let taps = |n: u32, scale: f32, len: u32| -> Vec<(usize, usize, f32, usize)> {
+            (0..n)
+                .map(|i| {
+                    let f = ((i as f32 + 0.5) * scale - 0.5).clamp(0.0, (len - 1) as f32);
+                    let i0 = f as usize;
+                    let i1 = (i0 + 1).min(len as usize - 1);
+                    (
+                        i0,
+                        i1,
+                        f - i0 as f32,
+                        (f.round() as usize).min(len as usize - 1),
+                    )
+                })
+                .collect()
+        };
+        let (cols, rows) = (taps(width, sx, self.width), taps(height, sy, self.height));
         let mut out = Self::zeros(width, height);
-        for y in 0..height {
-            for x in 0..width {
-                let (fx, fy) = ((x as f32 + 0.5) * sx - 0.5, (y as f32 + 0.5) * sy - 0.5);
-                let [u, v] = self.sample(fx, fy);
-                let i = out.index(x, y);
-                out.uv[i] = [u / sx, v / sy];
-                let (nx, ny) = (
-                    (fx.round().max(0.0) as u32).min(self.width - 1),
-                    (fy.round().max(0.0) as u32).min(self.height - 1),
-                );
-                out.confidence[i] = self.confidence(nx, ny);
-            }
-        }
+        let (w, sw) = (width as usize, self.width as usize);
+        out.uv
+            .par_chunks_mut(w)
+            .zip(out.confidence.par_chunks_mut(w))
+            .zip(rows.par_iter())
+            .for_each(|((uv, conf), &(y0, y1, fy, ny))| {
+                let (top, bottom) = (&self.uv[y0 * sw..][..sw], &self.uv[y1 * sw..][..sw]);
+                let near = &self.confidence[ny * sw..][..sw];
+                for ((o, c), &(x0, x1, fx, nx)) in uv.iter_mut().zip(conf.iter_mut()).zip(&cols) {
+                    let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+                    let at = |k: usize| {
+                        lerp(
+                            lerp(top[x0][k], top[x1][k], fx),
+                            lerp(bottom[x0][k], bottom[x1][k], fx),
+                            fy,
+                        )
+                    };
+                    *o = [at(0) / sx, at(1) / sy];
+                    *c = near[nx];
+                }
+            });
         out
     }
 

@@ -1,5 +1,6 @@
 //! A single-channel f32 image with the few operations the flow methods need.
 
+use rayon::prelude::*;
 use splat_core::RgbImage;
 
 /// Row-major single-channel image.
@@ -24,7 +25,7 @@ impl Plane {
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let data = rgb
             .as_slice()
-            .iter()
+            .par_iter()
             .map(|p| 255.0 * (0.299 * p[0] + 0.587 * p[1] + 0.114 * p[2]))
             .collect();
         Self { w, h, data }
@@ -35,32 +36,22 @@ impl Plane {
         self.data[y * self.w + x]
     }
 
-    /// Value at a real position, bilinear, clamped to the border.
-    #[inline]
-    pub fn sample(&self, x: f32, y: f32) -> f32 {
-        let x = x.clamp(0.0, (self.w - 1) as f32);
-        let y = y.clamp(0.0, (self.h - 1) as f32);
-        let (x0, y0) = (x as usize, y as usize);
-        let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let top = self.at(x0, y0) + (self.at(x1, y0) - self.at(x0, y0)) * fx;
-        let bottom = self.at(x0, y1) + (self.at(x1, y1) - self.at(x0, y1)) * fx;
-        top + (bottom - top) * fy
-    }
-
     /// 2×2 box average (exact area resampling for a factor of two), odd edges dropped.
     pub fn half(&self) -> Self {
         let (w, h) = (self.w / 2, self.h / 2);
         let mut out = Self::new(w, h);
-        for y in 0..h {
-            for x in 0..w {
-                let s = self.at(2 * x, 2 * y)
-                    + self.at(2 * x + 1, 2 * y)
-                    + self.at(2 * x, 2 * y + 1)
-                    + self.at(2 * x + 1, 2 * y + 1);
-                out.data[y * w + x] = 0.25 * s;
-            }
-        }
+        out.data
+            .par_chunks_mut(w.max(1))
+            .enumerate()
+            .for_each(|(y, row)| {
+                let (a, b) = (
+                    &self.data[2 * y * self.w..(2 * y + 1) * self.w],
+                    &self.data[(2 * y + 1) * self.w..(2 * y + 2) * self.w],
+                );
+                for (x, o) in row.iter_mut().enumerate() {
+                    *o = 0.25 * (a[2 * x] + a[2 * x + 1] + b[2 * x] + b[2 * x + 1]);
+                }
+            });
         out
     }
 
@@ -69,23 +60,22 @@ impl Plane {
         let (w, h) = (self.w, self.h);
         let mut gx = Self::new(w, h);
         let mut gy = Self::new(w, h);
-        let at = |x: isize, y: isize| {
-            self.at(
-                x.clamp(0, w as isize - 1) as usize,
-                y.clamp(0, h as isize - 1) as usize,
-            )
-        };
-        for y in 0..h as isize {
-            for x in 0..w as isize {
-                let dx = (at(x + 1, y - 1) + 2.0 * at(x + 1, y) + at(x + 1, y + 1))
-                    - (at(x - 1, y - 1) + 2.0 * at(x - 1, y) + at(x - 1, y + 1));
-                let dy = (at(x - 1, y + 1) + 2.0 * at(x, y + 1) + at(x + 1, y + 1))
-                    - (at(x - 1, y - 1) + 2.0 * at(x, y - 1) + at(x + 1, y - 1));
-                let i = y as usize * w + x as usize;
-                gx.data[i] = dx / 8.0;
-                gy.data[i] = dy / 8.0;
-            }
-        }
+        gx.data
+            .par_chunks_mut(w)
+            .zip(gy.data.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(y, (rx, ry))| {
+                let row = |y: usize| &self.data[y * w..(y + 1) * w];
+                let (up, mid, dn) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
+                // Vertical [1 2 1] smoothing and difference per column, then horizontal passes.
+                let s: Vec<f32> = (0..w).map(|x| up[x] + 2.0 * mid[x] + dn[x]).collect();
+                let d: Vec<f32> = (0..w).map(|x| dn[x] - up[x]).collect();
+                for x in 0..w {
+                    let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                    rx[x] = (s[r] - s[l]) / 8.0;
+                    ry[x] = (d[l] + 2.0 * d[x] + d[r]) / 8.0;
+                }
+            });
         (gx, gy)
     }
 
@@ -93,13 +83,12 @@ impl Plane {
     pub fn padded(&self, b: usize) -> Self {
         let (w, h) = (self.w + 2 * b, self.h + 2 * b);
         let mut out = Self::new(w, h);
-        for y in 0..h {
-            let sy = y.saturating_sub(b).min(self.h - 1);
-            for x in 0..w {
-                let sx = x.saturating_sub(b).min(self.w - 1);
-                out.data[y * w + x] = self.at(sx, sy);
-            }
-        }
+        out.data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            let src = &self.data[y.saturating_sub(b).min(self.h - 1) * self.w..][..self.w];
+            row[..b].fill(src[0]);
+            row[b..b + self.w].copy_from_slice(src);
+            row[b + self.w..].fill(src[self.w - 1]);
+        });
         out
     }
 }
@@ -118,7 +107,6 @@ mod tests {
         }
         let (gx, gy) = p.gradients();
         assert!((gx.at(4, 3) - 3.0).abs() < 1e-6 && (gy.at(4, 3) + 2.0).abs() < 1e-6);
-        assert!((p.sample(2.5, 1.25) - (7.5 - 2.5)).abs() < 1e-5);
         let half = p.half();
         assert_eq!((half.w, half.h), (4, 3));
         assert!((half.at(1, 1) - (3.0 * 2.5 - 2.0 * 2.5)).abs() < 1e-5);

@@ -22,14 +22,48 @@ fn covering(positions: &[usize], size: usize, len: usize) -> Vec<(usize, usize)>
         .collect()
 }
 
+/// Where a patch's displacement puts it in the padded I1: the top-left integer corner and
+/// the bilinear weights every pixel of the patch shares (clamped like the search's warp).
+struct Placement {
+    x0: usize,
+    y0: usize,
+    w: [f32; 4],
+}
+
 /// The dense flow of the level: per pixel, Σ λ_i u_i / Σ λ_i over covering patches with
 /// λ_i = 1 / max(1, |I1(x + u_i) − I0(x)|).
 pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize) -> Vec<[f32; 2]> {
     let (w, h) = (i0.w, i0.h);
-    let cols = covering(&patches.xs, patches.size, w);
-    let rows = covering(&patches.ys, patches.size, h);
+    let ps = patches.size;
+    let cols = covering(&patches.xs, ps, w);
+    let rows = covering(&patches.ys, ps, h);
     let nx = patches.xs.len();
     let b = border as f32;
+    let (max_x, max_y) = ((i1.w - ps - 1) as f32, (i1.h - ps - 1) as f32);
+    let placements: Vec<Placement> = patches
+        .flow
+        .iter()
+        .enumerate()
+        .map(|(k, u)| {
+            let (px, py) = (patches.xs[k % nx], patches.ys[k / nx]);
+            let fx = (px as f32 + b + u[0]).clamp(0.0, max_x);
+            let fy = (py as f32 + b + u[1]).clamp(0.0, max_y);
+            let (ax, ay) = (fx.fract(), fy.fract());
+            Placement {
+                // Corner of the patch origin's sample, shifted back to the patch origin so
+                // pixel (x, y) of the level reads at (x0 + x, y0 + y).
+                x0: fx as usize - px,
+                y0: fy as usize - py,
+                w: [
+                    (1.0 - ax) * (1.0 - ay),
+                    ax * (1.0 - ay),
+                    (1.0 - ax) * ay,
+                    ax * ay,
+                ],
+            }
+        })
+        .collect();
+    let wp = i1.w;
     let mut out = vec![[0.0f32; 2]; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, line)| {
         let (r0, r1) = rows[y];
@@ -39,9 +73,16 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
             let (mut su, mut sv, mut sw) = (0.0f32, 0.0f32, 0.0f32);
             for r in r0..r1 {
                 for c in c0..c1 {
-                    let u = patches.flow[r * nx + c];
-                    let d = i1.sample(x as f32 + b + u[0], y as f32 + b + u[1]) - i0v;
-                    let lambda = 1.0 / d.abs().max(1.0);
+                    let k = r * nx + c;
+                    let p = &placements[k];
+                    let j = (p.y0 + y) * wp + p.x0 + x;
+                    let d = &i1.data;
+                    let v = p.w[0] * d[j]
+                        + p.w[1] * d[j + 1]
+                        + p.w[2] * d[j + wp]
+                        + p.w[3] * d[j + wp + 1];
+                    let lambda = 1.0 / (v - i0v).abs().max(1.0);
+                    let u = patches.flow[k];
                     su += lambda * u[0];
                     sv += lambda * u[1];
                     sw += lambda;

@@ -87,12 +87,23 @@ impl Template {
 
 /// Scratch buffer of one warped patch.
 struct Warp {
-    r: Vec<f32>,
+    v: Vec<f32>,
+}
+
+/// SSD of the mean-normalised residual and its Gauss–Newton gradient.
+struct Residual {
+    ssd: f32,
+    bx: f32,
+    by: f32,
 }
 
 impl Warp {
-    /// Residuals I1(x + u) − mean − T at the patch; returns the SSD. All pixels share one set
-    /// of bilinear weights because the patch moves by a single translation.
+    /// The residual of the patch moved by `u`. All pixels share one set of bilinear weights
+    /// because the patch moves by a single translation.
+    ///
+    /// With e = I1(x + u) − T (T has zero mean) and m = mean(e), the normalised residual is
+    /// e − m, so SSD = Σe² − n·m², and since the centred Jacobian sums to zero,
+    /// b = Σ J (e − m) = Σ J e: one pass, no stored residual.
     fn residual(
         &mut self,
         level: &SearchLevel<'_>,
@@ -101,7 +112,7 @@ impl Warp {
         py: usize,
         ps: usize,
         u: [f32; 2],
-    ) -> f32 {
+    ) -> Residual {
         let b = level.border as f32;
         let wp = level.i1.w;
         let max_x = (level.i1.w - ps - 1) as f32;
@@ -116,24 +127,46 @@ impl Warp {
             (1.0 - ax) * ay,
             ax * ay,
         );
-        let mut sum = 0.0f32;
         for j in 0..ps {
             let r0 = &level.i1.data[(y0 + j) * wp + x0..(y0 + j) * wp + x0 + ps + 1];
             let r1 = &level.i1.data[(y0 + j + 1) * wp + x0..(y0 + j + 1) * wp + x0 + ps + 1];
-            let out = &mut self.r[j * ps..(j + 1) * ps];
+            let out = &mut self.v[j * ps..(j + 1) * ps];
             for i in 0..ps {
-                let v = w00 * r0[i] + w10 * r0[i + 1] + w01 * r1[i] + w11 * r1[i + 1];
-                out[i] = v;
-                sum += v;
+                out[i] = w00 * r0[i] + w10 * r0[i + 1] + w01 * r1[i] + w11 * r1[i + 1];
             }
         }
-        let mean = sum / (ps * ps) as f32;
-        let mut ssd = 0.0f32;
-        for (r, t) in self.r.iter_mut().zip(&tpl.t) {
-            *r = *r - mean - t;
-            ssd += *r * *r;
+        // Eight independent accumulators so the reductions vectorise.
+        const L: usize = 8;
+        let (mut se, mut see, mut sx, mut sy) =
+            ([0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L]);
+        let n = ps * ps;
+        let (v, t) = (self.v.chunks_exact(L), tpl.t.chunks_exact(L));
+        let (jx, jy) = (tpl.jx.chunks_exact(L), tpl.jy.chunks_exact(L));
+        let (v_rest, t_rest) = (v.remainder(), t.remainder());
+        let (jx_rest, jy_rest) = (jx.remainder(), jy.remainder());
+        for (((v, t), jx), jy) in v.zip(t).zip(jx).zip(jy) {
+            for k in 0..L {
+                let e = v[k] - t[k];
+                se[k] += e;
+                see[k] += e * e;
+                sx[k] += jx[k] * e;
+                sy[k] += jy[k] * e;
+            }
         }
-        ssd
+        for (((v, t), jx), jy) in v_rest.iter().zip(t_rest).zip(jx_rest).zip(jy_rest) {
+            let e = v - t;
+            se[0] += e;
+            see[0] += e * e;
+            sx[0] += jx * e;
+            sy[0] += jy * e;
+        }
+        let sum = |a: [f32; L]| a.iter().sum::<f32>();
+        let mean = sum(se) / n as f32;
+        Residual {
+            ssd: sum(see) - n as f32 * mean * mean,
+            bx: sum(sx),
+            by: sum(sy),
+        }
     }
 
     /// `iterations` Gauss–Newton steps from `u`; returns the lowest-SSD displacement seen and
@@ -151,24 +184,19 @@ impl Warp {
     ) -> ([f32; 2], f32) {
         let mut best = (u, f32::INFINITY);
         for _ in 0..iterations {
-            let ssd = self.residual(level, tpl, px, py, ps, u);
-            if ssd < best.1 {
-                best = (u, ssd);
-            }
-            let (mut bx, mut by) = (0.0f32, 0.0f32);
-            for ((r, jx), jy) in self.r.iter().zip(&tpl.jx).zip(&tpl.jy) {
-                bx += jx * r;
-                by += jy * r;
+            let r = self.residual(level, tpl, px, py, ps, u);
+            if r.ssd < best.1 {
+                best = (u, r.ssd);
             }
             let [a, b, c] = tpl.h_inv;
-            let (dx, dy) = (a * bx + b * by, b * bx + c * by);
+            let (dx, dy) = (a * r.bx + b * r.by, b * r.bx + c * r.by);
             // Inverse compositional: the template's step is undone on the warp.
             u = [u[0] - dx, u[1] - dy];
-            if dx * dx + dy * dy < 1e-6 {
+            if dx * dx + dy * dy < 1e-3 {
                 break;
             }
         }
-        let ssd = self.residual(level, tpl, px, py, ps, u);
+        let ssd = self.residual(level, tpl, px, py, ps, u).ssd;
         if ssd < best.1 {
             best = (u, ssd);
         }
@@ -196,7 +224,7 @@ pub(crate) fn inverse_search(
         .zip(ys.par_iter())
         .for_each(|(row, &py)| {
             let mut warp = Warp {
-                r: vec![0.0; ps * ps],
+                v: vec![0.0; ps * ps],
             };
             let templates: Vec<Option<Template>> = xs
                 .iter()
@@ -215,8 +243,8 @@ pub(crate) fn inverse_search(
                 };
                 let mut u = start[c];
                 if c > 0 {
-                    let own = warp.residual(level, tpl, xs[c], py, ps, u);
-                    let left = warp.residual(level, tpl, xs[c], py, ps, row[c - 1]);
+                    let own = warp.residual(level, tpl, xs[c], py, ps, u).ssd;
+                    let left = warp.residual(level, tpl, xs[c], py, ps, row[c - 1]).ssd;
                     if left < own {
                         u = row[c - 1];
                     }
@@ -230,7 +258,7 @@ pub(crate) fn inverse_search(
                 };
                 let mut u = row[c];
                 if c + 1 < nx && second > 0 {
-                    let right = warp.residual(level, tpl, xs[c], py, ps, row[c + 1]);
+                    let right = warp.residual(level, tpl, xs[c], py, ps, row[c + 1]).ssd;
                     if right < cost[c] {
                         u = row[c + 1];
                     }

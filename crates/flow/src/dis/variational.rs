@@ -41,66 +41,110 @@ const EPS2: f32 = 1e-6;
 /// Keeps the data-term normalisation finite on flat image regions.
 const ZETA2: f32 = 0.01;
 
-/// The linearised data term of every pixel, fixed during one refinement call.
-struct DataTerm {
-    ix: Vec<f32>,
-    iy: Vec<f32>,
-    it: Vec<f32>,
-    ixx: Vec<f32>,
-    ixy: Vec<f32>,
-    iyy: Vec<f32>,
-    ixt: Vec<f32>,
-    iyt: Vec<f32>,
-    /// Normalisations β_I, β_G (0 where the warp leaves the image).
-    bi: Vec<f32>,
-    bg: Vec<f32>,
+/// The linearised data term of one pixel, fixed during one refinement call; all zero
+/// where the warp leaves the image (no data term there).
+#[derive(Clone, Copy, Default)]
+struct Data {
+    ix: f32,
+    iy: f32,
+    it: f32,
+    ixx: f32,
+    ixy: f32,
+    iyy: f32,
+    ixt: f32,
+    iyt: f32,
+    /// Normalisations β_I, β_G.
+    bi: f32,
+    bg: f32,
 }
 
-impl DataTerm {
-    fn new(i0: &Plane, i1: &Plane, u: &[f32], v: &[f32]) -> Self {
-        let (w, h) = (i0.w, i0.h);
-        let (g0x, g0y) = i0.gradients();
-        let (g0xx, g0xy) = g0x.gradients();
-        let (_, g0yy) = g0y.gradients();
-        let (g1x, g1y) = i1.gradients();
-        let (g1xx, g1xy) = g1x.gradients();
-        let (_, g1yy) = g1y.gradients();
-        let n = w * h;
-        let mut d = Self {
-            ix: vec![0.0; n],
-            iy: vec![0.0; n],
-            it: vec![0.0; n],
-            ixx: vec![0.0; n],
-            ixy: vec![0.0; n],
-            iyy: vec![0.0; n],
-            ixt: vec![0.0; n],
-            iyt: vec![0.0; n],
-            bi: vec![0.0; n],
-            bg: vec![0.0; n],
-        };
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                let (fx, fy) = (x as f32 + u[i], y as f32 + v[i]);
-                if fx < 0.0 || fy < 0.0 || fx > (w - 1) as f32 || fy > (h - 1) as f32 {
-                    continue;
-                }
-                let w1x = g1x.sample(fx, fy);
-                let w1y = g1y.sample(fx, fy);
-                d.ix[i] = 0.5 * (g0x.data[i] + w1x);
-                d.iy[i] = 0.5 * (g0y.data[i] + w1y);
-                d.it[i] = i1.sample(fx, fy) - i0.data[i];
-                d.ixx[i] = 0.5 * (g0xx.data[i] + g1xx.sample(fx, fy));
-                d.ixy[i] = 0.5 * (g0xy.data[i] + g1xy.sample(fx, fy));
-                d.iyy[i] = 0.5 * (g0yy.data[i] + g1yy.sample(fx, fy));
-                d.ixt[i] = w1x - g0x.data[i];
-                d.iyt[i] = w1y - g0y.data[i];
-                d.bi[i] = 1.0 / (d.ix[i].powi(2) + d.iy[i].powi(2) + ZETA2);
-                d.bg[i] =
-                    1.0 / (d.ixx[i].powi(2) + 2.0 * d.ixy[i].powi(2) + d.iyy[i].powi(2) + ZETA2);
+/// Derivatives of one image used by the data term.
+struct Derivatives {
+    x: Plane,
+    y: Plane,
+    xx: Plane,
+    xy: Plane,
+    yy: Plane,
+}
+
+impl Derivatives {
+    fn new(p: &Plane) -> Self {
+        let (x, y) = p.gradients();
+        let (xx, xy) = x.gradients();
+        let (_, yy) = y.gradients();
+        Self { x, y, xx, xy, yy }
+    }
+}
+
+fn data_terms(i0: &Plane, i1: &Plane, flow: &[[f32; 2]]) -> Vec<Data> {
+    let (w, h) = (i0.w, i0.h);
+    let (d0, d1) = rayon::join(|| Derivatives::new(i0), || Derivatives::new(i1));
+    (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let (fx, fy) = (x as f32 + flow[i][0], y as f32 + flow[i][1]);
+            if fx < 0.0 || fy < 0.0 || fx > (w - 1) as f32 || fy > (h - 1) as f32 {
+                return Data::default();
             }
+            // One set of bilinear weights for the six warped quantities.
+            let b = Bilinear::new(fx, fy, w, h);
+            let w1x = b.sample(&d1.x);
+            let w1y = b.sample(&d1.y);
+            let ix = 0.5 * (d0.x.data[i] + w1x);
+            let iy = 0.5 * (d0.y.data[i] + w1y);
+            let ixx = 0.5 * (d0.xx.data[i] + b.sample(&d1.xx));
+            let ixy = 0.5 * (d0.xy.data[i] + b.sample(&d1.xy));
+            let iyy = 0.5 * (d0.yy.data[i] + b.sample(&d1.yy));
+            Data {
+                ix,
+                iy,
+                it: b.sample(i1) - i0.data[i],
+                ixx,
+                ixy,
+                iyy,
+                ixt: w1x - d0.x.data[i],
+                iyt: w1y - d0.y.data[i],
+                bi: 1.0 / (ix * ix + iy * iy + ZETA2),
+                bg: 1.0 / (ixx * ixx + 2.0 * ixy * ixy + iyy * iyy + ZETA2),
+            }
+        })
+        .collect()
+}
+
+/// Bilinear interpolation at a point inside a `w × h` grid, reusable across planes.
+struct Bilinear {
+    i00: usize,
+    dx: usize,
+    dy: usize,
+    w: [f32; 4],
+}
+
+impl Bilinear {
+    fn new(x: f32, y: f32, w: usize, h: usize) -> Self {
+        let (x0, y0) = (x as usize, y as usize);
+        let (ax, ay) = (x - x0 as f32, y - y0 as f32);
+        Self {
+            i00: y0 * w + x0,
+            dx: usize::from(x0 + 1 < w),
+            dy: if y0 + 1 < h { w } else { 0 },
+            w: [
+                (1.0 - ax) * (1.0 - ay),
+                ax * (1.0 - ay),
+                (1.0 - ax) * ay,
+                ax * ay,
+            ],
         }
-        d
+    }
+
+    #[inline]
+    fn sample(&self, p: &Plane) -> f32 {
+        let d = &p.data;
+        let i = self.i00;
+        self.w[0] * d[i]
+            + self.w[1] * d[i + self.dx]
+            + self.w[2] * d[i + self.dy]
+            + self.w[3] * d[i + self.dy + self.dx]
     }
 }
 
@@ -110,117 +154,265 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut [[f32; 2]], cfg: &Variat
         return;
     }
     let (w, h) = (i0.w, i0.h);
-    let n = w * h;
-    let u: Vec<f32> = flow.iter().map(|f| f[0]).collect();
-    let v: Vec<f32> = flow.iter().map(|f| f[1]).collect();
-    let data = DataTerm::new(i0, i1, &u, &v);
-    let (mut du, mut dv) = (vec![0.0f32; n], vec![0.0f32; n]);
-    // Per-pixel 2×2 system (A, b) and smoothness weights ψ_S, rebuilt each fixed point.
-    let mut a11 = vec![0.0f32; n];
-    let mut a12 = vec![0.0f32; n];
-    let mut a22 = vec![0.0f32; n];
-    let mut b1 = vec![0.0f32; n];
-    let mut b2 = vec![0.0f32; n];
-    let mut psi = vec![0.0f32; n];
+    let data = data_terms(i0, i1, flow);
+    let mut system = System::new(w, h, flow);
+    let mut d = vec![[0.0f32; 2]; system.len()];
     for _ in 0..cfg.fixed_point_iterations {
-        for i in 0..n {
-            let (x, y) = (i % w, i / w);
-            let (ix, iy, it) = (data.ix[i], data.iy[i], data.it[i]);
-            let (ixx, ixy, iyy) = (data.ixx[i], data.ixy[i], data.iyy[i]);
-            let eb = it + ix * du[i] + iy * dv[i];
-            let ex = data.ixt[i] + ixx * du[i] + ixy * dv[i];
-            let ey = data.iyt[i] + ixy * du[i] + iyy * dv[i];
-            let wi = cfg.delta * data.bi[i] * 0.5 / (data.bi[i] * eb * eb + EPS2).sqrt();
-            let wg =
-                cfg.gamma * data.bg[i] * 0.5 / (data.bg[i] * (ex * ex + ey * ey) + EPS2).sqrt();
-            a11[i] = wi * ix * ix + wg * (ixx * ixx + ixy * ixy);
-            a12[i] = wi * ix * iy + wg * (ixx * ixy + ixy * iyy);
-            a22[i] = wi * iy * iy + wg * (ixy * ixy + iyy * iyy);
-            b1[i] = -(wi * ix * it + wg * (ixx * data.ixt[i] + ixy * data.iyt[i]));
-            b2[i] = -(wi * iy * it + wg * (ixy * data.ixt[i] + iyy * data.iyt[i]));
-            // Forward differences of the refined flow for the smoothness weight.
-            let (xr, yd) = ((x + 1).min(w - 1), (y + 1).min(h - 1));
-            let (jr, jd) = (y * w + xr, yd * w + x);
-            let gu = [u[jr] + du[jr] - u[i] - du[i], u[jd] + du[jd] - u[i] - du[i]];
-            let gv = [v[jr] + dv[jr] - v[i] - dv[i], v[jd] + dv[jd] - v[i] - dv[i]];
-            let s = gu[0] * gu[0] + gu[1] * gu[1] + gv[0] * gv[0] + gv[1] * gv[1];
-            psi[i] = cfg.alpha * 0.5 / (s + EPS2).sqrt();
-        }
-        let system = System {
-            w,
-            h,
-            u: &u,
-            v: &v,
-            a11: &a11,
-            a12: &a12,
-            a22: &a22,
-            b1: &b1,
-            b2: &b2,
-            psi: &psi,
-            omega: cfg.omega,
-        };
+        system.linearize(&data, &d, cfg);
         for _ in 0..cfg.sor_iterations {
             for colour in 0..2 {
-                system.sweep(&mut du, &mut dv, colour);
+                system.sweep(&mut d, colour, cfg.omega);
             }
         }
     }
-    for (i, f) in flow.iter_mut().enumerate() {
-        *f = [u[i] + du[i], v[i] + dv[i]];
+    for (y, row) in flow.chunks_mut(w).enumerate() {
+        for (x, f) in row.iter_mut().enumerate() {
+            let d = d[system.at(x, y)];
+            *f = [f[0] + d[0], f[1] + d[1]];
+        }
     }
 }
 
-/// The linear system of one fixed-point iteration.
-struct System<'a> {
+/// One padded row of increments.
+type Row = Vec<[f32; 2]>;
+
+/// The linear system of one fixed-point iteration in the increments d = (du, dv):
+/// per pixel `A d + Σ_q p_q (d_p − d_q) = c`, with p_q the smoothness weight of the edge
+/// to neighbour q.
+///
+/// Everything lives on the level grid padded by one cell of zeros: edges into the padding
+/// have weight 0, so no pixel needs a border test.
+struct System {
     w: usize,
     h: usize,
-    u: &'a [f32],
-    v: &'a [f32],
-    a11: &'a [f32],
-    a12: &'a [f32],
-    a22: &'a [f32],
-    b1: &'a [f32],
-    b2: &'a [f32],
-    psi: &'a [f32],
-    omega: f32,
+    /// Padded row length, w + 2.
+    stride: usize,
+    /// The flow being refined, padded.
+    base: Vec<[f32; 2]>,
+    /// Weight of the edge from a cell to its right and its lower neighbour.
+    right: Vec<f32>,
+    down: Vec<f32>,
+    /// Inverted diagonal `A + Σ p`, off-diagonal A₁₂, constant side c.
+    inv_diag: Vec<[f32; 2]>,
+    a12: Vec<f32>,
+    c: Vec<[f32; 2]>,
 }
 
-impl System<'_> {
-    /// One SOR sweep over the pixels of one colour ((x + y) mod 2): they only depend on the
-    /// other colour, so rows update in parallel and the result is deterministic.
-    fn sweep(&self, du: &mut [f32], dv: &mut [f32], colour: usize) {
-        let w = self.w;
-        let (old_u, old_v) = (du.to_vec(), dv.to_vec());
-        du.par_chunks_mut(w)
-            .zip(dv.par_chunks_mut(w))
+impl System {
+    fn new(w: usize, h: usize, flow: &[[f32; 2]]) -> Self {
+        let stride = w + 2;
+        let n = stride * (h + 2);
+        let mut base = vec![[0.0f32; 2]; n];
+        for (y, row) in flow.chunks(w).enumerate() {
+            base[(y + 1) * stride + 1..(y + 1) * stride + 1 + w].copy_from_slice(row);
+        }
+        Self {
+            w,
+            h,
+            stride,
+            base,
+            right: vec![0.0; n],
+            down: vec![0.0; n],
+            inv_diag: vec![[0.0; 2]; n],
+            a12: vec![0.0; n],
+            c: vec![[0.0; 2]; n],
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.base.len()
+    }
+
+    /// Padded index of pixel (x, y).
+    fn at(&self, x: usize, y: usize) -> usize {
+        (y + 1) * self.stride + x + 1
+    }
+
+    /// Robust weights at the current increments, then the system they define.
+    fn linearize(&mut self, data: &[Data], d: &[[f32; 2]], cfg: &VariationalConfig) {
+        let (w, h, s) = (self.w, self.h, self.stride);
+        let base = &self.base;
+        let flow = |i: usize| [base[i][0] + d[i][0], base[i][1] + d[i][1]];
+        // Smoothness weight per pixel from forward differences of the refined flow (the
+        // last row and column difference against themselves).
+        let mut psi = vec![0.0f32; self.len()];
+        psi.par_chunks_mut(s)
             .enumerate()
-            .for_each(|(y, (ru, rv))| {
-                for x in ((y + colour) % 2..w).step_by(2) {
-                    let i = y * w + x;
-                    let (mut sw, mut su, mut sv) = (0.0f32, 0.0f32, 0.0f32);
-                    let mut add = |j: usize| {
-                        let p = 0.5 * (self.psi[i] + self.psi[j]);
-                        sw += p;
-                        su += p * (self.u[j] + old_u[j] - self.u[i]);
-                        sv += p * (self.v[j] + old_v[j] - self.v[i]);
-                    };
-                    if x > 0 {
-                        add(i - 1);
-                    }
-                    if x + 1 < w {
-                        add(i + 1);
-                    }
-                    if y > 0 {
-                        add(i - w);
-                    }
-                    if y + 1 < self.h {
-                        add(i + w);
-                    }
-                    let cu = (self.b1[i] + su - self.a12[i] * rv[x]) / (self.a11[i] + sw);
-                    ru[x] += self.omega * (cu - ru[x]);
-                    let cv = (self.b2[i] + sv - self.a12[i] * ru[x]) / (self.a22[i] + sw);
-                    rv[x] += self.omega * (cv - rv[x]);
+            .skip(1)
+            .take(h)
+            .for_each(|(py, row)| {
+                for x in 0..w {
+                    let i = py * s + x + 1;
+                    let f = flow(i);
+                    let fr = flow(if x + 1 < w { i + 1 } else { i });
+                    let fd = flow(if py < h { i + s } else { i });
+                    let g = (fr[0] - f[0]).powi(2)
+                        + (fd[0] - f[0]).powi(2)
+                        + (fr[1] - f[1]).powi(2)
+                        + (fd[1] - f[1]).powi(2);
+                    row[x + 1] = cfg.alpha * 0.5 / (g + EPS2).sqrt();
                 }
             });
+        // Edges into the padding keep weight 0.
+        self.right
+            .par_chunks_mut(s)
+            .zip(self.down.par_chunks_mut(s))
+            .enumerate()
+            .skip(1)
+            .take(h)
+            .for_each(|(py, (r, dn))| {
+                for x in 1..=w {
+                    let i = py * s + x;
+                    r[x] = if x < w {
+                        0.5 * (psi[i] + psi[i + 1])
+                    } else {
+                        0.0
+                    };
+                    dn[x] = if py < h {
+                        0.5 * (psi[i] + psi[i + s])
+                    } else {
+                        0.0
+                    };
+                }
+            });
+        let (right, down) = (&self.right, &self.down);
+        self.inv_diag
+            .par_chunks_mut(s)
+            .zip(self.a12.par_chunks_mut(s))
+            .zip(self.c.par_chunks_mut(s))
+            .enumerate()
+            .skip(1)
+            .take(h)
+            .for_each(|(py, ((inv, a12), c))| {
+                for x in 1..=w {
+                    let i = py * s + x;
+                    let Data {
+                        ix,
+                        iy,
+                        it,
+                        ixx,
+                        ixy,
+                        iyy,
+                        ixt,
+                        iyt,
+                        bi,
+                        bg,
+                    } = data[(py - 1) * w + x - 1];
+                    let [du, dv] = d[i];
+                    let eb = it + ix * du + iy * dv;
+                    let ex = ixt + ixx * du + ixy * dv;
+                    let ey = iyt + ixy * du + iyy * dv;
+                    let wi = cfg.delta * bi * 0.5 / (bi * eb * eb + EPS2).sqrt();
+                    let wg = cfg.gamma * bg * 0.5 / (bg * (ex * ex + ey * ey) + EPS2).sqrt();
+                    // Σ_q p_q (base_q − base_p) over the four neighbours, and Σ_q p_q.
+                    let p = [right[i], right[i - 1], down[i], down[i - s]];
+                    let q = [i + 1, i - 1, i + s, i - s];
+                    let sw = p.iter().sum::<f32>();
+                    let (mut su, mut sv) = (0.0f32, 0.0f32);
+                    for (p, q) in p.iter().zip(q) {
+                        su += p * (base[q][0] - base[i][0]);
+                        sv += p * (base[q][1] - base[i][1]);
+                    }
+                    let a11 = wi * ix * ix + wg * (ixx * ixx + ixy * ixy);
+                    let a22 = wi * iy * iy + wg * (ixy * ixy + iyy * iyy);
+                    a12[x] = wi * ix * iy + wg * (ixx * ixy + ixy * iyy);
+                    inv[x] = [1.0 / (a11 + sw + EPS2), 1.0 / (a22 + sw + EPS2)];
+                    c[x] = [
+                        su - (wi * ix * it + wg * (ixx * ixt + ixy * iyt)),
+                        sv - (wi * iy * it + wg * (ixy * ixt + iyy * iyt)),
+                    ];
+                }
+            });
+    }
+
+    /// One SOR sweep over the pixels of one colour ((x + y) mod 2). Those read only pixels of
+    /// the other colour, so the image is cut into bands of rows updated in parallel, each
+    /// reading a copy of the row just outside it (which this sweep does not change): the
+    /// result equals the sequential sweep.
+    fn sweep(&self, d: &mut [[f32; 2]], colour: usize, omega: f32) {
+        let (h, s) = (self.h, self.stride);
+        // Bands of padded rows 1..=h; small levels run as one band.
+        let band = if h * s < 20_000 {
+            h
+        } else {
+            h.div_ceil(rayon::current_num_threads().max(1) * 2)
+        };
+        let interior = &mut d[s..(h + 1) * s];
+        let copies: Vec<(Row, Row)> = (0..h)
+            .step_by(band)
+            .map(|y0| {
+                let y1 = (y0 + band).min(h);
+                // Padded rows y0 and y1 + 1 bound band [y0 + 1, y1]; the interior slice
+                // starts at padded row 1, the padding rows are all zero.
+                let above = if y0 == 0 {
+                    vec![[0.0; 2]; s]
+                } else {
+                    interior[(y0 - 1) * s..y0 * s].to_vec()
+                };
+                let below = if y1 == h {
+                    vec![[0.0; 2]; s]
+                } else {
+                    interior[y1 * s..(y1 + 1) * s].to_vec()
+                };
+                (above, below)
+            })
+            .collect();
+        interior
+            .par_chunks_mut(band * s)
+            .zip(copies.par_iter())
+            .enumerate()
+            .for_each(|(b, (rows, (above, below)))| {
+                let n_rows = rows.len() / s;
+                for r in 0..n_rows {
+                    let py = b * band + r + 1;
+                    let (before, rest) = rows.split_at_mut(r * s);
+                    let (row, after) = rest.split_at_mut(s);
+                    let up = if r > 0 {
+                        &before[(r - 1) * s..]
+                    } else {
+                        &above[..]
+                    };
+                    let dn = if r + 1 < n_rows {
+                        &after[..s]
+                    } else {
+                        &below[..]
+                    };
+                    self.update_row(py, row, up, dn, colour, omega);
+                }
+            });
+    }
+
+    /// SOR update of the pixels of one colour in padded row `py`.
+    fn update_row(
+        &self,
+        py: usize,
+        row: &mut [[f32; 2]],
+        up: &[[f32; 2]],
+        dn: &[[f32; 2]],
+        colour: usize,
+        omega: f32,
+    ) {
+        let s = self.stride;
+        let o = py * s;
+        // Pixel x sits in padded column x + 1 and has colour (x + py − 1) mod 2.
+        let first = 1 + (colour + py + 1) % 2;
+        for x in (first..=self.w).step_by(2) {
+            let i = o + x;
+            let (pr, pl, pd, pu) = (
+                self.right[i],
+                self.right[i - 1],
+                self.down[i],
+                self.down[i - s],
+            );
+            let nu = pr * row[x + 1][0] + pl * row[x - 1][0] + pd * dn[x][0] + pu * up[x][0];
+            let nv = pr * row[x + 1][1] + pl * row[x - 1][1] + pd * dn[x][1] + pu * up[x][1];
+            let [c1, c2] = self.c[i];
+            let [i11, i22] = self.inv_diag[i];
+            let a12 = self.a12[i];
+            let cu = (c1 + nu - a12 * row[x][1]) * i11;
+            row[x][0] += omega * (cu - row[x][0]);
+            let cv = (c2 + nv - a12 * row[x][0]) * i22;
+            row[x][1] += omega * (cv - row[x][1]);
+        }
     }
 }
