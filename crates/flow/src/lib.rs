@@ -12,6 +12,8 @@
 //!   variational refinement; [`Preset`]s trade speed for accuracy.
 //! - [`forward_backward`]: flows both ways; pixels whose round trip does not return are
 //!   marked with confidence 0 (occlusions, mismatches).
+//! - `raft::OnnxFlow` (feature `onnx`): RAFT or any network exported to the documented ONNX
+//!   contract, run by ONNX Runtime loaded at run time.
 //!
 //! ```
 //! use flow::{Dis, OpticalFlow, Preset};
@@ -32,6 +34,8 @@ mod field;
 pub mod flo;
 mod image_io;
 mod plane;
+#[cfg(feature = "onnx")]
+pub mod raft;
 pub mod viz;
 
 pub use consistency::{ConsistencyConfig, forward_backward, mark_inconsistent};
@@ -49,4 +53,17 @@ pub trait OpticalFlow {
     /// # Errors
     /// Mismatched sizes, inputs the method cannot handle, or a model failure.
     fn flow(&self, a: &RgbImage, b: &RgbImage) -> Result<FlowField>;
+}
+
+/// The two inputs of a flow method must have one size.
+fn same_size(a: &RgbImage, b: &RgbImage) -> Result<()> {
+    if a.size() == b.size() {
+        Ok(())
+    } else {
+        Err(Error::Size(format!(
+            "images {:?} and {:?}",
+            a.size(),
+            b.size()
+        )))
+    }
 }

@@ -197,13 +197,7 @@ fn upsample(flow: &[[f32; 2]], from: (usize, usize), to: (usize, usize)) -> Vec<
 
 impl OpticalFlow for Dis {
     fn flow(&self, a: &RgbImage, b: &RgbImage) -> Result<FlowField> {
-        if a.size() != b.size() {
-            return Err(Error::Size(format!(
-                "images {:?} and {:?}",
-                a.size(),
-                b.size()
-            )));
-        }
+        crate::same_size(a, b)?;
         self.flow_planes(&Plane::gray(a), &Plane::gray(b))
     }
 }
