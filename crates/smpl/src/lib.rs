@@ -1,6 +1,33 @@
-//! SMPL-compatible articulated body models for pgslam: official SMPL files and a licence-free open body, LBS, pose fitting, Gaussians on facets.
+//! SMPL-compatible articulated body models for pgslam: official SMPL files and a licence-free
+//! open body, LBS, pose fitting, Gaussians on facets.
 //!
-//! Status: not built yet (issue: smpl). Scope: `BodyModel` (template, blend shapes, joint regressor,
-//! skinning weights, kinematic tree) loaded from SMPL `.npz` files; linear blend skinning; the pose
-//! variation ΔΘ of eq. 5; a procedurally generated `OpenBody` with SMPL's 24-joint tree; fitting of
-//! pose and root to 3D keypoints and depth; Gaussians bound to mesh facets (§IV-A1).
+//! PG-SLAM represents each human as Gaussians attached to an SMPL mesh (§IV-A): placed on the
+//! facets, driven by the 24-joint pose Θ, put in the camera frame by the root joint at a real
+//! scale fixed from depth, and deformed by an MLP fed with the pose variation ΔΘ (eq. 5).
+//!
+//! # Concepts
+//! - [`BodyModel`]: SMPL's parameterisation — template, shape and pose blend shapes, joint
+//!   regressor, skinning weights, kinematic tree, faces. [`BodyModel::load_npz`] reads the
+//!   official SMPL files converted by `models/convert_smpl_pkl.py`.
+//! - [`BodyModel::pose`]: linear blend skinning exactly as in SMPL ([`BodyPose`] → [`Posed`]).
+//! - [`open_body`]: a licence-free body with SMPL's tree for when the SMPL files are absent
+//!   (not SMPL; see its docs).
+//! - [`rotation::pose_delta`]: ΔΘ_{t,t+1} of eq. 5.
+//!
+//! ```
+//! use smpl::{BodyPose, SMPL_PARENTS};
+//! let pose = BodyPose::rest(SMPL_PARENTS.len());
+//! assert_eq!(pose.body_pose.len(), 23);
+//! ```
+
+mod error;
+mod lbs;
+mod model;
+pub mod npy;
+mod open_body;
+pub mod rotation;
+
+pub use error::{Error, Result};
+pub use lbs::{BodyPose, Posed};
+pub use model::{BodyModel, SMPL_JOINT_NAMES, SMPL_PARENTS};
+pub use open_body::open_body;

@@ -1,0 +1,193 @@
+//! Linear blend skinning exactly as in SMPL (Loper et al. 2015): shape blend shapes, joint
+//! regression, pose blend shapes from (R − I), forward kinematics along the tree, skinning.
+
+use glam::{DAffine3, DMat3, DVec3};
+
+use crate::rotation::axis_angle_to_matrix;
+use crate::{BodyModel, Error, Result};
+
+/// SMPL parameters in the smplx convention.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyPose {
+    /// Shape coefficients β (fewer than the model's are zero-padded).
+    pub betas: Vec<f64>,
+    /// Axis-angle rotations of the J − 1 non-root joints, relative to their parents.
+    pub body_pose: Vec<DVec3>,
+    /// Axis-angle rotation of the root (SMPL frame → output frame).
+    pub global_orient: DVec3,
+    /// Translation added to every vertex and joint.
+    pub transl: DVec3,
+}
+
+impl BodyPose {
+    /// The rest pose of a model with `joints` joints at mean shape.
+    pub fn rest(joints: usize) -> Self {
+        Self {
+            betas: Vec::new(),
+            body_pose: vec![DVec3::ZERO; joints.saturating_sub(1)],
+            global_orient: DVec3::ZERO,
+            transl: DVec3::ZERO,
+        }
+    }
+}
+
+/// A posed body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Posed {
+    /// Skinned vertices.
+    pub vertices: Vec<DVec3>,
+    /// Posed joint positions.
+    pub joints: Vec<DVec3>,
+    /// World transform of each joint's frame (rotation of the chain, origin at the posed joint).
+    pub joint_transforms: Vec<DAffine3>,
+    /// Skinning transform of each joint: rest-pose point → posed point.
+    pub skinning: Vec<DAffine3>,
+    /// Shaped rest-pose joints (before posing).
+    pub rest_joints: Vec<DVec3>,
+    /// Shaped and pose-corrected rest vertices (before skinning).
+    pub rest_vertices: Vec<DVec3>,
+}
+
+impl BodyModel {
+    /// Vertices of the shape β at rest: template + Σ β_b S_b.
+    ///
+    /// # Errors
+    /// More coefficients than the model has, or non-finite ones.
+    pub fn shaped(&self, betas: &[f64]) -> Result<Vec<DVec3>> {
+        if betas.len() > self.n_betas {
+            return Err(Error::Invalid(format!(
+                "{} shape coefficients for a model with {}",
+                betas.len(),
+                self.n_betas
+            )));
+        }
+        if betas.iter().any(|b| !b.is_finite()) {
+            return Err(Error::Invalid("non-finite shape coefficient".into()));
+        }
+        let b = self.n_betas;
+        Ok(self
+            .template
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let mut p = *t;
+                for (k, beta) in betas.iter().enumerate() {
+                    let o = i * 3 * b + k;
+                    p += *beta
+                        * DVec3::new(
+                            self.shape_dirs[o],
+                            self.shape_dirs[o + b],
+                            self.shape_dirs[o + 2 * b],
+                        );
+                }
+                p
+            })
+            .collect())
+    }
+
+    /// Joint positions regressed from vertices.
+    pub fn regress_joints(&self, vertices: &[DVec3]) -> Vec<DVec3> {
+        self.joint_regressor
+            .iter()
+            .map(|row| row.iter().map(|(i, w)| *w * vertices[*i as usize]).sum())
+            .collect()
+    }
+
+    /// Poses the model (SMPL's forward pass).
+    ///
+    /// # Errors
+    /// A pose with the wrong number of joints or non-finite values.
+    pub fn pose(&self, pose: &BodyPose) -> Result<Posed> {
+        let j = self.n_joints();
+        if pose.body_pose.len() != j - 1 {
+            return Err(Error::Invalid(format!(
+                "{} body-pose rotations for a model with {} non-root joints",
+                pose.body_pose.len(),
+                j - 1
+            )));
+        }
+        let finite = pose.body_pose.iter().all(|v| v.is_finite())
+            && pose.global_orient.is_finite()
+            && pose.transl.is_finite();
+        if !finite {
+            return Err(Error::Invalid("non-finite pose".into()));
+        }
+        let shaped = self.shaped(&pose.betas)?;
+        let rest_joints = self.regress_joints(&shaped);
+        let rotations: Vec<DMat3> = std::iter::once(pose.global_orient)
+            .chain(pose.body_pose.iter().copied())
+            .map(axis_angle_to_matrix)
+            .collect();
+        // Pose blend shapes driven by the entries of R_j − I of the non-root joints.
+        let features: Vec<f64> = rotations[1..]
+            .iter()
+            .flat_map(|r| {
+                let m = *r - DMat3::IDENTITY;
+                // Row-major, as SMPL flattens its rotation matrices.
+                let t = m.transpose().to_cols_array();
+                t.into_iter()
+            })
+            .collect();
+        let p = features.len();
+        let rest_vertices: Vec<DVec3> = shaped
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let mut v = *s;
+                for (k, f) in features.iter().enumerate() {
+                    if *f != 0.0 {
+                        let o = i * 3 * p + k;
+                        v += *f
+                            * DVec3::new(
+                                self.pose_dirs[o],
+                                self.pose_dirs[o + p],
+                                self.pose_dirs[o + 2 * p],
+                            );
+                    }
+                }
+                v
+            })
+            .collect();
+        // Forward kinematics: G_k = G_parent · [R_k | J_k − J_parent].
+        let mut joint_transforms: Vec<DAffine3> = Vec::with_capacity(j);
+        for k in 0..j {
+            let local = match self.parents[k] {
+                None => DAffine3::from_mat3_translation(rotations[k], rest_joints[k]),
+                Some(p) => {
+                    DAffine3::from_mat3_translation(rotations[k], rest_joints[k] - rest_joints[p])
+                }
+            };
+            let g = match self.parents[k] {
+                None => local,
+                Some(p) => joint_transforms[p] * local,
+            };
+            joint_transforms.push(g);
+        }
+        let shift = DAffine3::from_translation(pose.transl);
+        let joint_transforms: Vec<DAffine3> = joint_transforms.iter().map(|g| shift * *g).collect();
+        // A_k = G_k · [I | −J_k]: rest-pose point → posed point.
+        let skinning: Vec<DAffine3> = joint_transforms
+            .iter()
+            .zip(&rest_joints)
+            .map(|(g, r)| *g * DAffine3::from_translation(-*r))
+            .collect();
+        let vertices = rest_vertices
+            .iter()
+            .zip(&self.weights)
+            .map(|(v, w)| {
+                w.iter()
+                    .map(|(k, wk)| *wk * skinning[*k as usize].transform_point3(*v))
+                    .sum()
+            })
+            .collect();
+        let joints = joint_transforms.iter().map(|g| g.translation).collect();
+        Ok(Posed {
+            vertices,
+            joints,
+            joint_transforms,
+            skinning,
+            rest_joints,
+            rest_vertices,
+        })
+    }
+}
