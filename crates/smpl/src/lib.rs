@@ -13,6 +13,8 @@
 //! - [`open_body`]: a licence-free body with SMPL's tree for when the SMPL files are absent
 //!   (not SMPL; see its docs).
 //! - [`rotation::pose_delta`]: ΔΘ_{t,t+1} of eq. 5.
+//! - [`gaussians_on_facets`] / [`follow_mesh`]: Gaussians bound to the mesh (§IV-A1).
+//! - [`scale::real_scale`]: the real-scale rule ‖r‖ / ‖t_root‖ (§IV-A1).
 //!
 //! ```
 //! use smpl::{BodyPose, SMPL_PARENTS};
@@ -21,13 +23,17 @@
 //! ```
 
 mod error;
+mod facets;
 mod lbs;
 mod model;
 pub mod npy;
+pub mod obj;
 mod open_body;
 pub mod rotation;
+pub mod scale;
 
 pub use error::{Error, Result};
+pub use facets::{FacetBinding, FacetOptions, follow_mesh, gaussians_on_facets};
 pub use lbs::{BodyPose, Posed};
 pub use model::{BodyModel, SMPL_JOINT_NAMES, SMPL_PARENTS};
 pub use open_body::open_body;
