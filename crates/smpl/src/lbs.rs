@@ -48,12 +48,28 @@ pub struct Posed {
     pub rest_vertices: Vec<DVec3>,
 }
 
+/// The articulated state of one pose: everything but the vertices.
+pub(crate) struct Kinematics {
+    /// Entries of R_j − I of the non-root joints (row-major), driving the pose blend shapes.
+    features: Vec<f64>,
+    rest_joints: Vec<DVec3>,
+    joint_transforms: Vec<DAffine3>,
+    skinning: Vec<DAffine3>,
+}
+
 impl BodyModel {
     /// Vertices of the shape β at rest: template + Σ β_b S_b.
     ///
     /// # Errors
     /// More coefficients than the model has, or non-finite ones.
     pub fn shaped(&self, betas: &[f64]) -> Result<Vec<DVec3>> {
+        self.check_betas(betas)?;
+        Ok((0..self.n_vertices())
+            .map(|i| self.shaped_vertex(i, betas))
+            .collect())
+    }
+
+    fn check_betas(&self, betas: &[f64]) -> Result<()> {
         if betas.len() > self.n_betas {
             return Err(Error::Invalid(format!(
                 "{} shape coefficients for a model with {}",
@@ -64,25 +80,22 @@ impl BodyModel {
         if betas.iter().any(|b| !b.is_finite()) {
             return Err(Error::Invalid("non-finite shape coefficient".into()));
         }
+        Ok(())
+    }
+
+    fn shaped_vertex(&self, i: usize, betas: &[f64]) -> DVec3 {
         let b = self.n_betas;
-        Ok(self
-            .template
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let mut p = *t;
-                for (k, beta) in betas.iter().enumerate() {
-                    let o = i * 3 * b + k;
-                    p += *beta
-                        * DVec3::new(
-                            self.shape_dirs[o],
-                            self.shape_dirs[o + b],
-                            self.shape_dirs[o + 2 * b],
-                        );
-                }
-                p
-            })
-            .collect())
+        let mut p = self.template[i];
+        for (k, beta) in betas.iter().enumerate() {
+            let o = i * 3 * b + k;
+            p += *beta
+                * DVec3::new(
+                    self.shape_dirs[o],
+                    self.shape_dirs[o + b],
+                    self.shape_dirs[o + 2 * b],
+                );
+        }
+        p
     }
 
     /// Joint positions regressed from vertices.
@@ -93,11 +106,8 @@ impl BodyModel {
             .collect()
     }
 
-    /// Poses the model (SMPL's forward pass).
-    ///
-    /// # Errors
-    /// A pose with the wrong number of joints or non-finite values.
-    pub fn pose(&self, pose: &BodyPose) -> Result<Posed> {
+    /// Forward kinematics of a pose (validated).
+    pub(crate) fn kinematics(&self, pose: &BodyPose) -> Result<Kinematics> {
         let j = self.n_joints();
         if pose.body_pose.len() != j - 1 {
             return Err(Error::Invalid(format!(
@@ -112,81 +122,112 @@ impl BodyModel {
         if !finite {
             return Err(Error::Invalid("non-finite pose".into()));
         }
-        let shaped = self.shaped(&pose.betas)?;
-        let rest_joints = self.regress_joints(&shaped);
+        self.check_betas(&pose.betas)?;
+        // Only the regressor's vertices need shaping to place the joints.
+        let rest_joints: Vec<DVec3> = self
+            .joint_regressor
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|(i, w)| *w * self.shaped_vertex(*i as usize, &pose.betas))
+                    .sum()
+            })
+            .collect();
         let rotations: Vec<DMat3> = std::iter::once(pose.global_orient)
             .chain(pose.body_pose.iter().copied())
             .map(axis_angle_to_matrix)
             .collect();
-        // Pose blend shapes driven by the entries of R_j − I of the non-root joints.
+        // Row-major entries of R − I, as SMPL flattens its rotation matrices.
         let features: Vec<f64> = rotations[1..]
             .iter()
-            .flat_map(|r| {
-                let m = *r - DMat3::IDENTITY;
-                // Row-major, as SMPL flattens its rotation matrices.
-                let t = m.transpose().to_cols_array();
-                t.into_iter()
-            })
-            .collect();
-        let p = features.len();
-        let rest_vertices: Vec<DVec3> = shaped
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                let mut v = *s;
-                for (k, f) in features.iter().enumerate() {
-                    if *f != 0.0 {
-                        let o = i * 3 * p + k;
-                        v += *f
-                            * DVec3::new(
-                                self.pose_dirs[o],
-                                self.pose_dirs[o + p],
-                                self.pose_dirs[o + 2 * p],
-                            );
-                    }
-                }
-                v
-            })
+            .flat_map(|r| (*r - DMat3::IDENTITY).transpose().to_cols_array())
             .collect();
         // Forward kinematics: G_k = G_parent · [R_k | J_k − J_parent].
+        let shift = DAffine3::from_translation(pose.transl);
         let mut joint_transforms: Vec<DAffine3> = Vec::with_capacity(j);
         for k in 0..j {
-            let local = match self.parents[k] {
-                None => DAffine3::from_mat3_translation(rotations[k], rest_joints[k]),
-                Some(p) => {
-                    DAffine3::from_mat3_translation(rotations[k], rest_joints[k] - rest_joints[p])
-                }
-            };
             let g = match self.parents[k] {
-                None => local,
-                Some(p) => joint_transforms[p] * local,
+                None => shift * DAffine3::from_mat3_translation(rotations[k], rest_joints[k]),
+                Some(p) => {
+                    joint_transforms[p]
+                        * DAffine3::from_mat3_translation(
+                            rotations[k],
+                            rest_joints[k] - rest_joints[p],
+                        )
+                }
             };
             joint_transforms.push(g);
         }
-        let shift = DAffine3::from_translation(pose.transl);
-        let joint_transforms: Vec<DAffine3> = joint_transforms.iter().map(|g| shift * *g).collect();
         // A_k = G_k · [I | −J_k]: rest-pose point → posed point.
-        let skinning: Vec<DAffine3> = joint_transforms
+        let skinning = joint_transforms
             .iter()
             .zip(&rest_joints)
             .map(|(g, r)| *g * DAffine3::from_translation(-*r))
             .collect();
-        let vertices = rest_vertices
-            .iter()
-            .zip(&self.weights)
-            .map(|(v, w)| {
-                w.iter()
-                    .map(|(k, wk)| *wk * skinning[*k as usize].transform_point3(*v))
-                    .sum()
-            })
-            .collect();
-        let joints = joint_transforms.iter().map(|g| g.translation).collect();
-        Ok(Posed {
-            vertices,
-            joints,
+        Ok(Kinematics {
+            features,
+            rest_joints,
             joint_transforms,
             skinning,
-            rest_joints,
+        })
+    }
+
+    /// Vertex `i` before skinning: shaped, plus the pose blend shapes.
+    fn rest_vertex(&self, i: usize, betas: &[f64], kin: &Kinematics) -> DVec3 {
+        let p = kin.features.len();
+        let mut v = self.shaped_vertex(i, betas);
+        for (k, f) in kin.features.iter().enumerate() {
+            if *f != 0.0 {
+                let o = i * 3 * p + k;
+                v += *f
+                    * DVec3::new(
+                        self.pose_dirs[o],
+                        self.pose_dirs[o + p],
+                        self.pose_dirs[o + 2 * p],
+                    );
+            }
+        }
+        v
+    }
+
+    /// Vertex `i` posed: Σ_k w_ik A_k v_rest.
+    pub(crate) fn skin(&self, i: usize, rest: DVec3, kin: &Kinematics) -> DVec3 {
+        self.weights[i]
+            .iter()
+            .map(|(k, w)| *w * kin.skinning[*k as usize].transform_point3(rest))
+            .sum()
+    }
+
+    /// Vertex `i` of the posed body.
+    pub(crate) fn posed_vertex(&self, i: usize, betas: &[f64], kin: &Kinematics) -> DVec3 {
+        self.skin(i, self.rest_vertex(i, betas, kin), kin)
+    }
+
+    /// Posed joint positions.
+    pub(crate) fn posed_joints(kin: &Kinematics) -> Vec<DVec3> {
+        kin.joint_transforms.iter().map(|g| g.translation).collect()
+    }
+
+    /// Poses the model (SMPL's forward pass).
+    ///
+    /// # Errors
+    /// A pose with the wrong number of joints or non-finite values.
+    pub fn pose(&self, pose: &BodyPose) -> Result<Posed> {
+        let kin = self.kinematics(pose)?;
+        let rest_vertices: Vec<DVec3> = (0..self.n_vertices())
+            .map(|i| self.rest_vertex(i, &pose.betas, &kin))
+            .collect();
+        let vertices = rest_vertices
+            .iter()
+            .enumerate()
+            .map(|(i, v)| self.skin(i, *v, &kin))
+            .collect();
+        Ok(Posed {
+            vertices,
+            joints: Self::posed_joints(&kin),
+            joint_transforms: kin.joint_transforms,
+            skinning: kin.skinning,
+            rest_joints: kin.rest_joints,
             rest_vertices,
         })
     }

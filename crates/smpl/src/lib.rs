@@ -13,6 +13,8 @@
 //! - [`open_body`]: a licence-free body with SMPL's tree for when the SMPL files are absent
 //!   (not SMPL; see its docs).
 //! - [`rotation::pose_delta`]: ΔΘ_{t,t+1} of eq. 5.
+//! - [`fit::fit`]: Θ, root and optionally β from 3-D keypoints and/or a depth point cloud
+//!   (Levenberg–Marquardt with pose prior and temporal smoothness).
 //! - [`gaussians_on_facets`] / [`follow_mesh`]: Gaussians bound to the mesh (§IV-A1).
 //! - [`scale::real_scale`]: the real-scale rule ‖r‖ / ‖t_root‖ (§IV-A1).
 //!
@@ -24,6 +26,7 @@
 
 mod error;
 mod facets;
+pub mod fit;
 mod lbs;
 mod model;
 pub mod npy;

@@ -1,0 +1,288 @@
+//! Fitting the body to observations by Levenberg–Marquardt: the root rotation and
+//! translation, the body pose Θ and optionally the shape β, from 3-D keypoints in metres
+//! (e.g. BlazePose world landmarks; the landmark ↔ joint table is in `docs/smpl.md`) and/or the person's masked
+//! depth point cloud, with a pose prior and temporal smoothness.
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+use glam::DVec3;
+
+use crate::{BodyModel, BodyPose, Error, Result};
+
+/// A 3-D observation of one joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Keypoint {
+    /// Model joint index.
+    pub joint: usize,
+    /// Observed position (m), in the output frame.
+    pub position: DVec3,
+    /// Weight (1 / σ², σ in metres, relative to the others).
+    pub weight: f64,
+}
+
+/// Fit options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// LM iterations at most.
+    pub iterations: usize,
+    /// Weight of ‖Θ_body‖² (keeps joints that the data does not constrain, such as the twist
+    /// of a limb about its bone, at rest).
+    pub pose_prior: f64,
+    /// Weight of ‖Θ − Θ_previous‖² when a previous pose is given.
+    pub temporal: f64,
+    /// Estimate β too.
+    pub fit_betas: bool,
+    /// Weight of ‖β‖².
+    pub shape_prior: f64,
+    /// Weight of the point-cloud residuals relative to a unit-weight keypoint.
+    pub point_weight: f64,
+    /// Points of the cloud used (evenly strided).
+    pub point_samples: usize,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 30,
+            pose_prior: 1e-4,
+            temporal: 0.0,
+            fit_betas: false,
+            shape_prior: 1e-3,
+            point_weight: 1.0,
+            point_samples: 300,
+        }
+    }
+}
+
+/// The result of a fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fit {
+    /// The estimated parameters.
+    pub pose: BodyPose,
+    /// RMS distance of the keypoints to their joints (m), if any were given.
+    pub keypoint_rmse_m: Option<f64>,
+    /// RMS point-to-plane distance of the cloud points to their nearest vertices (m), if any
+    /// were given.
+    pub point_rmse_m: Option<f64>,
+    /// LM iterations run.
+    pub iterations: usize,
+}
+
+/// Parameter vector ↔ pose.
+struct Layout {
+    joints: usize,
+    betas: usize,
+}
+
+impl Layout {
+    fn len(&self) -> usize {
+        6 + 3 * (self.joints - 1) + self.betas
+    }
+
+    fn pack(&self, p: &BodyPose) -> Vec<f64> {
+        let mut x = Vec::with_capacity(self.len());
+        x.extend(p.global_orient.to_array());
+        x.extend(p.transl.to_array());
+        x.extend(p.body_pose.iter().flat_map(|v| v.to_array()));
+        x.extend((0..self.betas).map(|k| p.betas.get(k).copied().unwrap_or(0.0)));
+        x
+    }
+
+    fn unpack(&self, x: &[f64], fixed_betas: &[f64]) -> BodyPose {
+        let v = |o: usize| DVec3::new(x[o], x[o + 1], x[o + 2]);
+        BodyPose {
+            global_orient: v(0),
+            transl: v(3),
+            body_pose: (0..self.joints - 1).map(|k| v(6 + 3 * k)).collect(),
+            betas: if self.betas > 0 {
+                x[6 + 3 * (self.joints - 1)..].to_vec()
+            } else {
+                fixed_betas.to_vec()
+            },
+        }
+    }
+}
+
+/// Area-weighted vertex normals of a triangle mesh.
+fn vertex_normals(vertices: &[DVec3], faces: &[[u32; 3]]) -> Vec<DVec3> {
+    let mut n = vec![DVec3::ZERO; vertices.len()];
+    for f in faces {
+        let [a, b, c] = f.map(|i| vertices[i as usize]);
+        let face = (b - a).cross(c - a);
+        for i in f {
+            n[*i as usize] += face;
+        }
+    }
+    n.into_iter().map(DVec3::normalize_or_zero).collect()
+}
+
+/// Fits `model` to keypoints and/or a point cloud from `init`.
+///
+/// # Errors
+/// No observation, a keypoint naming a joint the model lacks, non-finite input, or an invalid
+/// initial pose.
+pub fn fit(
+    model: &BodyModel,
+    keypoints: &[Keypoint],
+    points: &[DVec3],
+    init: &BodyPose,
+    previous: Option<&BodyPose>,
+    cfg: &FitConfig,
+) -> Result<Fit> {
+    if keypoints.is_empty() && points.is_empty() {
+        return Err(Error::Fit(
+            "nothing to fit: no keypoints and no points".into(),
+        ));
+    }
+    if let Some(k) = keypoints.iter().find(|k| k.joint >= model.n_joints()) {
+        return Err(Error::Fit(format!(
+            "keypoint for joint {} of {}",
+            k.joint,
+            model.n_joints()
+        )));
+    }
+    if keypoints
+        .iter()
+        .any(|k| !k.position.is_finite() || !(k.weight >= 0.0))
+        || points.iter().any(|p| !p.is_finite())
+    {
+        return Err(Error::Fit("non-finite keypoint, weight or point".into()));
+    }
+    model.kinematics(init)?;
+    let layout = Layout {
+        joints: model.n_joints(),
+        betas: if cfg.fit_betas { model.n_betas } else { 0 },
+    };
+    let stride = (points.len() / cfg.point_samples.max(1)).max(1);
+    let cloud: Vec<DVec3> = points.iter().step_by(stride).copied().collect();
+    let prev = previous.map(|p| layout.pack(p));
+    let mut x = layout.pack(init);
+    // Nearest-vertex association of the cloud with that vertex's normal, refreshed every
+    // iteration (ICP style). The residual is point-to-plane: vertices are centimetres apart,
+    // so a point-to-point residual would pull the surface towards the vertices.
+    let associate = |x: &[f64]| -> Result<Vec<(u32, DVec3)>> {
+        if cloud.is_empty() {
+            return Ok(Vec::new());
+        }
+        let posed = model.pose(&layout.unpack(x, &init.betas))?;
+        let normals = vertex_normals(&posed.vertices, &model.faces);
+        Ok(cloud
+            .iter()
+            .map(|p| {
+                let (mut best, mut d) = (0usize, f64::INFINITY);
+                for (i, v) in posed.vertices.iter().enumerate() {
+                    let e = v.distance_squared(*p);
+                    if e < d {
+                        (best, d) = (i, e);
+                    }
+                }
+                (best as u32, normals[best])
+            })
+            .collect())
+    };
+    let residuals = |x: &[f64], pairs: &[(u32, DVec3)]| -> Result<Vec<f64>> {
+        let pose = layout.unpack(x, &init.betas);
+        let kin = model.kinematics(&pose)?;
+        let joints = BodyModel::posed_joints(&kin);
+        let mut r = Vec::with_capacity(3 * (keypoints.len() + cloud.len()) + x.len());
+        for k in keypoints {
+            let s = k.weight.sqrt();
+            r.extend(((joints[k.joint] - k.position) * s).to_array());
+        }
+        let s = cfg.point_weight.sqrt();
+        for (p, (i, n)) in cloud.iter().zip(pairs) {
+            let v = model.posed_vertex(*i as usize, &pose.betas, &kin);
+            r.push(n.dot(v - *p) * s);
+        }
+        let body = 6..6 + 3 * (layout.joints - 1);
+        r.extend(x[body.clone()].iter().map(|t| t * cfg.pose_prior.sqrt()));
+        if let Some(prev) = &prev {
+            r.extend(
+                x.iter()
+                    .zip(prev)
+                    .take(body.end)
+                    .map(|(a, b)| (a - b) * cfg.temporal.sqrt()),
+            );
+        }
+        r.extend(x[body.end..].iter().map(|b| b * cfg.shape_prior.sqrt()));
+        Ok(r)
+    };
+    let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+    let n = x.len();
+    let mut mu = 1e-3;
+    let mut iterations = 0;
+    for _ in 0..cfg.iterations {
+        iterations += 1;
+        let pairs = associate(&x)?;
+        let r0 = residuals(&x, &pairs)?;
+        let c0 = cost(&r0);
+        // Central-difference Jacobian: the model is cheap per joint and per sampled vertex.
+        let eps = 1e-6;
+        let mut jac = Mat::<f64>::zeros(r0.len(), n);
+        for c in 0..n {
+            let mut xp = x.clone();
+            xp[c] += eps;
+            let rp = residuals(&xp, &pairs)?;
+            xp[c] -= 2.0 * eps;
+            let rm = residuals(&xp, &pairs)?;
+            for (row, (a, b)) in rp.iter().zip(&rm).enumerate() {
+                jac[(row, c)] = (a - b) / (2.0 * eps);
+            }
+        }
+        let jt = jac.transpose();
+        let h = jt * &jac;
+        let mut g = Mat::<f64>::zeros(n, 1);
+        for c in 0..n {
+            g[(c, 0)] = (0..r0.len()).map(|row| jac[(row, c)] * r0[row]).sum();
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut damped = h.clone();
+            for c in 0..n {
+                damped[(c, c)] += mu * (h[(c, c)] + 1e-9);
+            }
+            let Ok(llt) = damped.llt(faer::Side::Lower) else {
+                mu *= 10.0;
+                continue;
+            };
+            let step = llt.solve(&g);
+            let candidate: Vec<f64> = (0..n).map(|c| x[c] - step[(c, 0)]).collect();
+            let c1 = cost(&residuals(&candidate, &pairs)?);
+            if c1 < c0 {
+                let change = (0..n).map(|c| step[(c, 0)].abs()).fold(0.0, f64::max);
+                x = candidate;
+                mu = (mu / 3.0).max(1e-9);
+                improved = change > 1e-9;
+                break;
+            }
+            mu *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let pose = layout.unpack(&x, &init.betas);
+    let kin = model.kinematics(&pose)?;
+    let joints = BodyModel::posed_joints(&kin);
+    let rms =
+        |sq: Vec<f64>| (!sq.is_empty()).then(|| (sq.iter().sum::<f64>() / sq.len() as f64).sqrt());
+    let keypoint_rmse_m = rms(keypoints
+        .iter()
+        .map(|k| joints[k.joint].distance_squared(k.position))
+        .collect());
+    let pairs = associate(&x)?;
+    let point_rmse_m = rms(cloud
+        .iter()
+        .zip(&pairs)
+        .map(|(p, (i, n))| {
+            n.dot(model.posed_vertex(*i as usize, &pose.betas, &kin) - *p)
+                .powi(2)
+        })
+        .collect());
+    Ok(Fit {
+        pose,
+        keypoint_rmse_m,
+        point_rmse_m,
+        iterations,
+    })
+}
