@@ -18,15 +18,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use ndarray::Array4;
-use ort::environment::Environment;
-use ort::session::Session;
-use ort::value::Tensor;
+use ort_env::ort::session::Session;
+use ort_env::ort::value::Tensor;
 use splat_core::RgbImage;
 
 use crate::{Error, FlowField, OpticalFlow, Result};
-
-/// The environment variable naming the ONNX Runtime library (an absolute path).
-pub const ORT_DYLIB_ENV: &str = "ORT_DYLIB_PATH";
 
 /// A flow network behind the ONNX contract above.
 pub struct OnnxFlow {
@@ -47,29 +43,8 @@ impl OnnxFlow {
     /// A runtime that cannot be loaded or is too old, a missing or invalid model, or a model
     /// whose inputs and outputs are not the contract's — each naming the file.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
-        if !runtime.is_file() {
-            return Err(model_error(runtime, "ONNX Runtime library not found"));
-        }
-        if !model.is_file() {
-            return Err(model_error(model, "model file not found"));
-        }
-        let env = environment(runtime)?;
-        let session = Session::builder(&env)
-            .and_then(|mut b| b.commit_from_file(model))
-            .map_err(|e| model_error(model, e))?;
-        let names = |outlets: &[ort::value::Outlet]| -> Vec<String> {
-            outlets.iter().map(|o| o.name().to_string()).collect()
-        };
-        let (inputs, outputs) = (names(session.inputs()), names(session.outputs()));
-        if inputs != ["image1", "image2"] || !outputs.iter().any(|o| o == "flow") {
-            return Err(model_error(
-                model,
-                format!(
-                    "inputs {inputs:?} and outputs {outputs:?} do not follow the contract \
-                     (inputs [\"image1\", \"image2\"], an output \"flow\")"
-                ),
-            ));
-        }
+        let session = ort_env::load_session(model, runtime, &["image1", "image2"], &["flow"])
+            .map_err(|e| Error::Model(e.to_string()))?;
         Ok(Self {
             session: Mutex::new(session),
             model: model.to_path_buf(),
@@ -81,37 +56,9 @@ impl OnnxFlow {
     /// # Errors
     /// As [`OnnxFlow::load`], or when the variable is unset.
     pub fn load_with_env_runtime(model: &Path) -> Result<Self> {
-        let runtime = std::env::var_os(ORT_DYLIB_ENV).ok_or_else(|| {
-            Error::Model(format!(
-                "{ORT_DYLIB_ENV} is not set: point it at libonnxruntime (absolute path)"
-            ))
-        })?;
-        Self::load(model, Path::new(&runtime))
+        let runtime = ort_env::runtime_from_env().map_err(|e| Error::Model(e.to_string()))?;
+        Self::load(model, &runtime)
     }
-}
-
-/// The process's one ONNX Runtime environment (the runtime allows no second), created from
-/// the first runtime library asked for.
-fn environment(runtime: &Path) -> Result<Environment> {
-    static ENV: Mutex<Option<(PathBuf, Environment)>> = Mutex::new(None);
-    let mut env = ENV
-        .lock()
-        .map_err(|_| model_error(runtime, "runtime initialisation panicked earlier"))?;
-    if let Some((loaded, e)) = env.as_ref() {
-        if loaded != runtime {
-            return Err(model_error(
-                runtime,
-                format!("ONNX Runtime is already loaded from {}", loaded.display()),
-            ));
-        }
-        return Ok(e.clone());
-    }
-    let e = ort::init_from(runtime)
-        .map_err(|e| model_error(runtime, e))?
-        .build()
-        .map_err(|e| model_error(runtime, e))?;
-    *env = Some((runtime.to_path_buf(), e.clone()));
-    Ok(e)
 }
 
 /// Padding of one dimension to a multiple of 8: (before, padded length).
@@ -144,7 +91,7 @@ impl OpticalFlow for OnnxFlow {
             .lock()
             .map_err(|_| model_error(&self.model, "session poisoned by an earlier panic"))?;
         let outputs = session
-            .run(ort::inputs!["image1" => t1, "image2" => t2])
+            .run(ort_env::ort::inputs!["image1" => t1, "image2" => t2])
             .map_err(|e| model_error(&self.model, e))?;
         let (shape, data) = outputs["flow"]
             .try_extract_tensor::<f32>()

@@ -16,6 +16,8 @@
 //! - [`fit::fit`]: Θ, root and optionally β from 3-D keypoints and/or a depth point cloud
 //!   (Levenberg–Marquardt with pose prior and temporal smoothness).
 //! - [`gaussians_on_facets`] / [`follow_mesh`]: Gaussians bound to the mesh (§IV-A1).
+//! - `regressor::SmplRegressor` (feature `onnx`): ReFit/HMR-like regressors behind a
+//!   documented ONNX contract.
 //! - [`scale::real_scale`]: the real-scale rule ‖r‖ / ‖t_root‖ (§IV-A1).
 //!
 //! ```
@@ -27,11 +29,14 @@
 mod error;
 mod facets;
 pub mod fit;
+pub mod landmarks;
 mod lbs;
 mod model;
 pub mod npy;
 pub mod obj;
 mod open_body;
+#[cfg(feature = "onnx")]
+pub mod regressor;
 pub mod rotation;
 pub mod scale;
 
