@@ -4,6 +4,7 @@ mod ate;
 mod download;
 mod eval;
 mod rpe;
+mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +25,9 @@ enum Command {
     Download(download::DownloadArgs),
     /// Relative pose error of EST against GT (TUM files), as evo_rpe.
     Rpe(rpe::RpeArgs),
+    /// Write a synthetic dynamic RGB-D sequence with full ground truth (camera, items, humans,
+    /// masks, flow).
+    Synth(synth::SynthArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -32,5 +36,6 @@ fn main() -> anyhow::Result<()> {
         Command::Rpe(args) => rpe::run(&args),
         Command::Download(args) => download::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Synth(args) => synth::run(&args),
     }
 }

@@ -24,6 +24,7 @@ mod ate;
 pub mod datasets;
 mod error;
 mod rpe;
+pub mod synthetic;
 mod trajectory;
 
 pub use align::{Alignment, Similarity, umeyama};

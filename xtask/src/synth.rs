@@ -1,0 +1,55 @@
+//! `cargo xtask synth`: writes a synthetic dynamic RGB-D sequence with full ground truth.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use eval::synthetic::{Preset, SynthConfig, write_sequence};
+
+/// Arguments of `cargo xtask synth`.
+#[derive(clap::Args)]
+pub struct SynthArgs {
+    /// static_room, moving_box, walking_human or crowd.
+    #[arg(long, default_value = "walking_human")]
+    preset: String,
+    /// Number of frames (30 Hz).
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+    /// Seed of textures, motions and sensor noise (same seed → identical files).
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Image width and height.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// See `--width`.
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Output folder (TUM layout), e.g. datasets/synthetic/walking_human.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `cargo xtask synth`.
+pub fn run(a: &SynthArgs) -> anyhow::Result<()> {
+    let preset: Preset = a.preset.parse().map_err(anyhow::Error::msg)?;
+    let cfg = SynthConfig {
+        preset,
+        frames: a.frames,
+        seed: a.seed,
+        width: a.width,
+        height: a.height,
+        ..SynthConfig::default()
+    };
+    let t = Instant::now();
+    let s = write_sequence(&cfg, &a.out)?;
+    println!(
+        "{} frames of {:?} (seed {}) in {:.1} s → {}; depth holes {:.1} %, flow occluded {:.1} %",
+        s.frames,
+        preset,
+        a.seed,
+        t.elapsed().as_secs_f64(),
+        a.out.display(),
+        100.0 * s.depth_holes,
+        100.0 * s.occluded
+    );
+    Ok(())
+}
