@@ -8,7 +8,7 @@ use eval::synthetic::{Preset, SynthConfig, write_sequence};
 /// Arguments of `cargo xtask synth`.
 #[derive(clap::Args)]
 pub struct SynthArgs {
-    /// static_room, moving_box, walking_human or crowd.
+    /// static_room, moving_box, walking_human, crowd, walking_halfsphere or person_tracking.
     #[arg(long, default_value = "walking_human")]
     preset: String,
     /// Number of frames (30 Hz).

@@ -195,3 +195,51 @@ fn a_seed_reproduces_every_byte_and_the_folder_opens_as_a_sequence() {
     assert_eq!((flo.width(), flo.height()), (160, 120));
     std::fs::remove_dir_all(&base).unwrap();
 }
+
+#[test]
+fn walkers_turn_smoothly_and_every_preset_renders() {
+    let scene = Scene::preset(Preset::Crowd, 1);
+    for h in &scene.humans {
+        let yaw = |t: f64| glam::DQuat::from_scaled_axis(h.walk.pose(t).global_orient);
+        // Over two round trips at 30 Hz, no frame turns the body by more than 0.15 rad.
+        let worst = (0..600)
+            .map(|i| yaw(i as f64 / 30.0).angle_between(yaw((i + 1) as f64 / 30.0)))
+            .fold(0.0, f64::max);
+        assert!(worst < 0.15, "{worst} rad in one frame");
+    }
+    let k = SynthConfig {
+        width: 80,
+        height: 60,
+        ..SynthConfig::default()
+    }
+    .intrinsics()
+    .unwrap();
+    for p in [
+        "static_room",
+        "moving_box",
+        "walking_human",
+        "crowd",
+        "walking_halfsphere",
+        "person_tracking",
+    ] {
+        let scene = Scene::preset(p.parse().unwrap(), 2);
+        let r = scene.render(&k, &scene.state(1.5).unwrap());
+        let seen = r
+            .depth
+            .iter()
+            .filter(|d| d.is_finite() && **d < 4.5)
+            .count();
+        assert!(
+            seen > r.depth.len() * 9 / 10,
+            "{p}: {seen} of {} pixels in range",
+            r.depth.len()
+        );
+        let dynamic = r.instance.iter().filter(|i| **i != 0).count();
+        assert_eq!(
+            dynamic > 0,
+            p != "static_room",
+            "{p}: {dynamic} dynamic pixels"
+        );
+    }
+    assert!("nonsense".parse::<Preset>().is_err());
+}

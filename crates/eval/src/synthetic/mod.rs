@@ -15,7 +15,7 @@ mod texture;
 mod write;
 
 pub use raster::{Hit, Raster, Surface, rasterize};
-pub use scene::{CameraPath, Human, Item, ItemMotion, Mesh, Preset, Scene, Walk};
+pub use scene::{CameraMotion, CameraPath, Human, Item, ItemMotion, Mesh, Preset, Scene, Walk};
 pub use sensor::SensorModel;
 pub use texture::SolidTexture;
 pub use write::{SynthConfig, SynthSummary, write_sequence};
@@ -93,11 +93,19 @@ impl Scene {
         }
         Ok(State {
             t,
-            camera: self.camera.pose(t),
+            camera: self.camera.pose(t, self.followed(&humans)),
             items,
             humans,
             vertices,
         })
+    }
+
+    /// Root position of the human the camera follows, if it follows one.
+    fn followed(&self, humans: &[BodyPose]) -> Option<DVec3> {
+        let CameraMotion::Follow { human, .. } = self.camera else {
+            return None;
+        };
+        humans.get(human).map(|p| p.transl)
     }
 
     /// Renders a state exactly (no sensor model).

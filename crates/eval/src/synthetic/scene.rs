@@ -143,6 +143,9 @@ pub struct Walk {
     pub cadence: f64,
 }
 
+/// Distance before and after a segment's end over which a walker turns round (m).
+const TURN_M: f64 = 0.3;
+
 /// OpenBody's pelvis height above its soles in the rest pose (m).
 const PELVIS_HEIGHT: f64 = 0.95;
 
@@ -151,18 +154,23 @@ impl Walk {
     pub fn pose(&self, t: f64) -> BodyPose {
         let len = (self.to - self.from).length().max(1e-6);
         let s = (t * self.speed).rem_euclid(2.0 * len);
-        let (pos, dir) = if s < len {
-            (
-                self.from + (self.to - self.from) * (s / len),
-                (self.to - self.from) / len,
-            )
+        let dir = (self.to - self.from) / len;
+        let pos = if s < len {
+            self.from + dir * s
         } else {
-            (
-                self.to + (self.from - self.to) * ((s - len) / len),
-                (self.from - self.to) / len,
-            )
+            self.to - dir * (s - len)
         };
-        let yaw = dir.x.atan2(dir.z);
+        // The body turns through 180° over the last and first TURN_M of each leg (a smoothstep
+        // of the distance to the segment's end), not at an instant. Half turns completed by
+        // s: at the far end (len), at the start (2·len), and the one at the start that was
+        // begun before s wrapped to 0.
+        let smooth = |x: f64| {
+            let x = x.clamp(0.0, 1.0);
+            x * x * (3.0 - 2.0 * x)
+        };
+        let turn = |end: f64| smooth((s - (end - TURN_M)) / (2.0 * TURN_M));
+        let half_turns = turn(len) + turn(2.0 * len) + turn(0.0) - 1.0;
+        let yaw = dir.x.atan2(dir.z) + std::f64::consts::PI * half_turns;
         let g = std::f64::consts::TAU * self.cadence * 0.5 * t;
         let mut body = vec![DVec3::ZERO; 23];
         // body_pose index = joint − 1.
@@ -197,6 +205,87 @@ pub struct CameraPath {
     pub shake: f64,
 }
 
+/// The middle of the room's floor, which a following camera keeps to.
+const ROOM_MIDDLE: DVec3 = DVec3::new(0.0, 0.0, 1.0);
+
+/// `world_from_camera` of a camera at `c` looking at `target` (x right, y down, z forward,
+/// world y up).
+fn look_at(c: DVec3, target: DVec3) -> Pose {
+    let z = (target - c).normalize();
+    let y = (DVec3::NEG_Y - z * z.dot(DVec3::NEG_Y)).normalize();
+    let x = y.cross(z);
+    Pose {
+        rotation: DQuat::from_mat3(&DMat3::from_cols(x, y, z)).normalize(),
+        translation: c,
+    }
+}
+
+/// How the camera moves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CameraMotion {
+    /// A handheld-like drift (TUM walking_xyz-like).
+    Handheld(CameraPath),
+    /// Along a half circle on a sphere around `centre`, looking at it (TUM
+    /// walking_halfsphere-like): azimuth sweeps ±60° and the elevation rises and falls.
+    HalfSphere {
+        /// Point looked at.
+        centre: DVec3,
+        /// Sphere radius (m).
+        radius: f64,
+        /// Seconds per sweep.
+        period_s: f64,
+    },
+    /// Following a human, keeping `distance` from it on the side of the room's middle (Bonn
+    /// person_tracking-like).
+    Follow {
+        /// Index of the human followed.
+        human: usize,
+        /// Distance kept (m).
+        distance: f64,
+        /// Camera height (m).
+        height: f64,
+    },
+}
+
+impl CameraMotion {
+    /// `world_from_camera` at time `t`; `root` is the followed human's root position when the
+    /// motion is [`CameraMotion::Follow`].
+    pub fn pose(&self, t: f64, root: Option<DVec3>) -> Pose {
+        match *self {
+            Self::Handheld(path) => path.pose(t),
+            Self::HalfSphere {
+                centre,
+                radius,
+                period_s,
+            } => {
+                let a = std::f64::consts::TAU * t / period_s;
+                let azimuth = std::f64::consts::FRAC_PI_3 * a.sin();
+                let elevation = 0.25 + 0.15 * (0.5 * a).sin();
+                let c = centre
+                    + radius
+                        * DVec3::new(
+                            azimuth.sin() * elevation.cos(),
+                            elevation.sin(),
+                            -azimuth.cos() * elevation.cos(),
+                        );
+                look_at(c, centre)
+            }
+            Self::Follow {
+                distance, height, ..
+            } => {
+                // Between the person and the room's middle, `distance` from the person: the
+                // camera stays inside the room and keeps the person in view while it walks
+                // and turns.
+                let p = root.unwrap_or(DVec3::new(0.0, 0.95, 3.0));
+                let flat = DVec3::new(p.x, 0.0, p.z);
+                let away = (ROOM_MIDDLE - flat).normalize_or(DVec3::NEG_Z);
+                let c = flat + away * distance + DVec3::new(0.0, height, 0.0);
+                look_at(c, DVec3::new(p.x, 1.0, p.z))
+            }
+        }
+    }
+}
+
 impl CameraPath {
     /// `world_from_camera` at time `t` (camera x right, y down, z forward).
     pub fn pose(&self, t: f64) -> Pose {
@@ -208,13 +297,7 @@ impl CameraPath {
             )
             + self.shake * DVec3::new((7.1 * t).sin(), (9.3 * t).cos(), (5.7 * t).sin());
         let target = self.target + DVec3::new(0.6 * (0.23 * t).sin(), 0.2 * (0.31 * t).sin(), 0.0);
-        let z = (target - c).normalize();
-        let y = (DVec3::NEG_Y - z * z.dot(DVec3::NEG_Y)).normalize();
-        let x = y.cross(z);
-        Pose {
-            rotation: DQuat::from_mat3(&DMat3::from_cols(x, y, z)).normalize(),
-            translation: c,
-        }
+        look_at(c, target)
     }
 }
 
@@ -252,7 +335,7 @@ pub struct Scene {
     /// The body model the humans use.
     pub body: BodyModel,
     /// Camera.
-    pub camera: CameraPath,
+    pub camera: CameraMotion,
 }
 
 /// Named scenes.
@@ -266,6 +349,11 @@ pub enum Preset {
     WalkingHuman,
     /// Two people and a box.
     Crowd,
+    /// One person walking, the camera on a half sphere around the room's middle (TUM
+    /// walking_halfsphere-like).
+    WalkingHalfsphere,
+    /// The camera following a walking person (Bonn person_tracking-like).
+    PersonTracking,
 }
 
 impl std::str::FromStr for Preset {
@@ -277,8 +365,11 @@ impl std::str::FromStr for Preset {
             "moving_box" => Ok(Self::MovingBox),
             "walking_human" => Ok(Self::WalkingHuman),
             "crowd" => Ok(Self::Crowd),
+            "walking_halfsphere" => Ok(Self::WalkingHalfsphere),
+            "person_tracking" => Ok(Self::PersonTracking),
             o => Err(format!(
-                "unknown preset {o:?} (static_room, moving_box, walking_human, crowd)"
+                "unknown preset {o:?} (static_room, moving_box, walking_human, crowd, \
+                 walking_halfsphere, person_tracking)"
             )),
         }
     }
@@ -326,7 +417,7 @@ impl Scene {
                     texture: tex(10.0, [0.1, 0.3, 0.7], [0.6, 0.85, 0.95]),
                 });
             }
-            Preset::WalkingHuman => {
+            Preset::WalkingHuman | Preset::WalkingHalfsphere | Preset::PersonTracking => {
                 humans.push(Human {
                     walk: walk([-1.6, 0.0, 3.2], [1.6, 0.0, 2.6], 0.5),
                     texture: tex(6.0, [0.2, 0.25, 0.45], [0.8, 0.6, 0.5]),
@@ -344,18 +435,31 @@ impl Scene {
                 items.push(box_item(tex(8.0, [0.7, 0.2, 0.1], [0.95, 0.75, 0.3]), 1.1));
             }
         }
+        let camera = match p {
+            Preset::WalkingHalfsphere => CameraMotion::HalfSphere {
+                centre: DVec3::new(0.0, 1.0, 3.3),
+                radius: 2.0,
+                period_s: 12.0,
+            },
+            Preset::PersonTracking => CameraMotion::Follow {
+                human: 0,
+                distance: 1.8,
+                height: 1.5,
+            },
+            _ => CameraMotion::Handheld(CameraPath {
+                centre: DVec3::new(0.0, 1.45, 0.9),
+                drift: DVec3::new(0.35, 0.05, 0.25),
+                target: DVec3::new(0.0, 1.1, 4.0),
+                shake: 0.004,
+            }),
+        };
         Self {
             room: room(),
             room_texture,
             items,
             humans,
             body: open_body(),
-            camera: CameraPath {
-                centre: DVec3::new(0.0, 1.45, 0.9),
-                drift: DVec3::new(0.35, 0.05, 0.25),
-                target: DVec3::new(0.0, 1.1, 4.0),
-                shake: 0.004,
-            },
+            camera,
         }
     }
 }
