@@ -40,7 +40,13 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<()> {
         ..SynthConfig::default()
     };
     let t = Instant::now();
-    let s = write_sequence(&cfg, &a.out)?;
+    let bar = indicatif::ProgressBar::new(a.frames as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let s = write_sequence(&cfg, &a.out, &mut |n| bar.set_position(n as u64))?;
+    bar.finish_and_clear();
     println!(
         "{} frames of {:?} (seed {}) in {:.1} s → {}; depth holes {:.1} %, flow occluded {:.1} %",
         s.frames,

@@ -160,9 +160,11 @@ fn a_seed_reproduces_every_byte_and_the_folder_opens_as_a_sequence() {
         ..SynthConfig::default()
     };
     let (a, b, c) = (base.join("a"), base.join("b"), base.join("c"));
-    write_sequence(&cfg, &a).unwrap();
-    write_sequence(&cfg, &b).unwrap();
-    write_sequence(&SynthConfig { seed: 12, ..cfg }, &c).unwrap();
+    let mut written = 0;
+    write_sequence(&cfg, &a, &mut |n| written = n).unwrap();
+    assert_eq!(written, 3);
+    write_sequence(&cfg, &b, &mut |_| {}).unwrap();
+    write_sequence(&SynthConfig { seed: 12, ..cfg }, &c, &mut |_| {}).unwrap();
     let (fa, fb, fc) = (files(&a), files(&b), files(&c));
     assert!(fa.len() > 15, "{} files", fa.len());
     assert!(fa == fb, "same seed, different bytes");

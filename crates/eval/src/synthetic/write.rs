@@ -106,9 +106,15 @@ fn tum_line(t: f64, p: &Pose) -> String {
 /// `humans.txt` (root joint of human 0, TUM format; `humans_<k>.txt` for each),
 /// `human_poses.jsonl`, `camera.json` and `camera.toml` (so `pgslam run` opens it).
 ///
+/// `progress` is called with the number of frames written so far.
+///
 /// # Errors
 /// An invalid configuration or an I/O error naming the file.
-pub fn write_sequence(cfg: &SynthConfig, out: &Path) -> Result<SynthSummary> {
+pub fn write_sequence(
+    cfg: &SynthConfig,
+    out: &Path,
+    progress: &mut dyn FnMut(usize),
+) -> Result<SynthSummary> {
     if cfg.frames == 0 || !(cfg.fps > 0.0) {
         return Err(Error::Degenerate(format!(
             "{} frames at {} Hz",
@@ -220,6 +226,7 @@ pub fn write_sequence(cfg: &SynthConfig, out: &Path) -> Result<SynthSummary> {
             current = next;
             raster = next_raster;
         }
+        progress(i + 1);
     }
     let write = |name: &str, text: &str| -> Result<()> {
         let p: PathBuf = out.join(name);
