@@ -47,4 +47,6 @@ pub use error::{Error, Result};
 pub use gaussians::{GaussianCloud, GaussianInit};
 pub use image::{DepthImage, Frame, Image, Mask, PixelRect, RgbImage};
 pub use pose::{Pose, Twist};
-pub use render::{Contributors, Render, RenderOptions, RenderStats, render};
+pub use render::{
+    Contributors, Render, RenderOptions, RenderStats, ScreenSplat, project_splats, render,
+};

@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use crate::bin::{Bins, TILE, TileGrid, bin, split_lengths};
-use crate::project::{Footprint, ProjCamera, Splat, footprint, project_gaussian};
+use crate::project::{Footprint, ProjCamera, Projection, Splat, footprint, project_gaussian};
 use crate::rasterize::{ALPHA_MAX, TILE_PIXELS, TileState, TopK, blend_tile};
 use crate::{Camera, DepthImage, Error, GaussianCloud, Image, Mask, PixelRect, Result, RgbImage};
 
@@ -181,6 +181,66 @@ fn check_inputs(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) ->
     Ok(region)
 }
 
+/// Projects Gaussian `i` of `cloud`.
+fn project_index(cam: &ProjCamera, cloud: &GaussianCloud, i: usize) -> Option<Projection> {
+    project_gaussian(
+        cam,
+        cloud.means[i],
+        cloud.log_scales[i],
+        cloud.rotations[i],
+        cloud.opacity_logits[i],
+        cloud.sh_dc[i],
+    )
+}
+
+/// A Gaussian as the rasterizer sees it on screen: what other backends are checked against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScreenSplat {
+    /// Projected centre (pixels).
+    pub mean: [f32; 2],
+    /// Conic (inverse dilated screen covariance) `[a, b, c]` of `[[a, b], [b, c]]`.
+    pub conic: [f32; 3],
+    /// Opacity after the sigmoid.
+    pub opacity: f32,
+    /// Colour after the clamp at 0.
+    pub color: [f32; 3],
+    /// Camera-frame depth of the centre (m).
+    pub depth: f32,
+    /// Inclusive pixel box `[x0, y0, x1, y1]` where `o·G ≥ min_alpha`, clipped to the render
+    /// region; `x1 < x0` or `y1 < y0` when it is off-screen.
+    pub footprint: [i32; 4],
+}
+
+/// The projection stage of [`render`] alone: each Gaussian's screen splat, `None` when culled
+/// (behind the near plane, beyond the far plane, transparent, degenerate or non-finite).
+///
+/// # Errors
+/// As [`render`].
+pub fn project_splats(
+    cloud: &GaussianCloud,
+    camera: &Camera,
+    opts: &RenderOptions,
+) -> Result<Vec<Option<ScreenSplat>>> {
+    let region = check_inputs(cloud, camera, opts)?;
+    let cam = ProjCamera::new(camera, opts.near_m, opts.far_m, opts.min_alpha);
+    Ok((0..cloud.len())
+        .into_par_iter()
+        .map(|i| {
+            let p = project_index(&cam, cloud, i)?;
+            let f = footprint(&p, region, opts.min_alpha);
+            let s = p.splat;
+            Some(ScreenSplat {
+                mean: [s.mx, s.my],
+                conic: [s.a, s.b, s.c],
+                opacity: s.opacity,
+                color: s.color,
+                depth: s.depth,
+                footprint: [f.x0, f.y0, f.x1, f.y1],
+            })
+        })
+        .collect())
+}
+
 /// Renders colour, depth and alpha of `cloud` seen by `camera` (eq. 1–2).
 ///
 /// # Errors
@@ -196,15 +256,7 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
     let (splats, footprints): (Vec<Splat>, Vec<Footprint>) = (0..cloud.len())
         .into_par_iter()
         .map(|i| {
-            project_gaussian(
-                &cam,
-                cloud.means[i],
-                cloud.log_scales[i],
-                cloud.rotations[i],
-                cloud.opacity_logits[i],
-                cloud.sh_dc[i],
-            )
-            .map_or((Splat::default(), Footprint::EMPTY), |p| {
+            project_index(&cam, cloud, i).map_or((Splat::default(), Footprint::EMPTY), |p| {
                 (p.splat, footprint(&p, region, opts.min_alpha))
             })
         })
