@@ -51,6 +51,51 @@ impl Gpu {
         })
     }
 
+    /// Runs the `main` entry point of a WGSL `source` over `workgroups`, with `buffers` bound
+    /// at bindings 0, 1, … of group 0 in order.
+    pub(crate) fn dispatch(
+        &self,
+        label: &str,
+        source: &str,
+        buffers: &[&wgpu::Buffer],
+        workgroups: (u32, u32),
+    ) {
+        let dev = &self.device;
+        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(label),
+            layout: None,
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions::default(),
+            cache: None,
+        });
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor::default());
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
+        }
+        self.queue.submit([enc.finish()]);
+    }
+
     /// Copies `size` bytes of `src` to the host.
     pub(crate) fn read(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, Error> {
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {

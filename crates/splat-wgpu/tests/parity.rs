@@ -164,4 +164,84 @@ fn an_empty_cloud_and_an_all_offscreen_cloud_project_to_nothing() {
         )
         .unwrap();
     assert!(cpu.iter().all(Option::is_none) && g.iter().all(Option::is_none));
+    // Rendered, they leave only the background.
+    let bg = RenderOptions {
+        background: [0.2, 0.4, 0.6],
+        ..RenderOptions::default()
+    };
+    let r = gpu
+        .render(
+            &behind,
+            &Camera::from_world_pose(camera().intrinsics, Pose::IDENTITY),
+            &bg,
+        )
+        .unwrap();
+    assert!(r.alpha.as_slice().iter().all(|a| *a == 0.0));
+    assert!(r.color.as_slice().iter().all(|c| *c == [0.2, 0.4, 0.6]));
+    let e = gpu.render(
+        &behind,
+        &camera(),
+        &RenderOptions {
+            top_k: 2,
+            ..RenderOptions::default()
+        },
+    );
+    assert!(e.is_err());
+}
+
+/// A scene in view: overlapping Gaussians in front of the camera, on a coloured background.
+fn scene(n: usize, seed: u64) -> GaussianCloud {
+    let mut c = cloud(n, seed);
+    for (i, m) in c.means.iter_mut().enumerate() {
+        if i % 11 != 0 {
+            m.z = 1.0 + m.z.abs() * 0.6;
+            m.x *= 0.4 * m.z;
+            m.y *= 0.4 * m.z;
+        }
+    }
+    c
+}
+
+#[test]
+fn gpu_render_matches_the_cpu_reference() {
+    let gpu = Gpu::new()
+        .expect("a wgpu adapter (CI installs lavapipe: apt-get install -y mesa-vulkan-drivers)");
+    let (cloud, cam) = (scene(4000, 8), camera());
+    let opts = RenderOptions {
+        background: [0.1, 0.2, 0.3],
+        ..RenderOptions::default()
+    };
+    let cpu = splat_core::render(&cloud, &cam, &opts).unwrap();
+    let g = gpu.render(&cloud, &cam, &opts).unwrap();
+    let diffs = |a: &[f32], b: &[f32]| {
+        let mut d: Vec<f32> = a.iter().zip(b).map(|(x, y)| (x - y).abs()).collect();
+        d.sort_by(f32::total_cmp);
+        (d.iter().sum::<f32>() / d.len() as f32, d[d.len() - 1])
+    };
+    let flat = |img: &splat_core::RgbImage| {
+        img.as_slice()
+            .iter()
+            .flatten()
+            .copied()
+            .collect::<Vec<f32>>()
+    };
+    let (c_mean, c_max) = diffs(&flat(&cpu.color), &flat(&g.color));
+    let (a_mean, a_max) = diffs(cpu.alpha.as_slice(), g.alpha.as_slice());
+    let (d_mean, d_max) = diffs(cpu.depth.as_slice(), g.depth.as_slice());
+    let covered = cpu.alpha.as_slice().iter().filter(|a| **a > 0.5).count();
+    eprintln!(
+        "covered {covered} px; |Δcolour| mean {c_mean:e} max {c_max:e}; |Δalpha| mean {a_mean:e} max {a_max:e}; |Δdepth| mean {d_mean:e} max {d_max:e}"
+    );
+    assert!(covered > 10_000, "{covered} covered pixels");
+    // Both sides blend in f32 in the same order; splat-core uses a polynomial exp (relative
+    // error < 3e-7) and the GPU its own. Measured here: max 3.0e-7 (colour), 6.0e-8 (alpha),
+    // 4.5e-8 (depth) — no pixel's stop rule or α_min test flipped.
+    assert!(
+        c_max < 1e-5 && a_max < 1e-5 && d_max < 1e-5,
+        "max differences"
+    );
+    assert!(
+        c_mean < 1e-6 && a_mean < 1e-6 && d_mean < 1e-6,
+        "mean differences"
+    );
 }
