@@ -224,3 +224,45 @@ fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
     );
     assert!(p.trajectory().poses.iter().all(|q| q.is_finite()));
 }
+
+#[test]
+fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
+    // Data not made by the splat renderer: the triangle rasteriser of eval::synthetic with its
+    // Kinect-like sensor model, read back through the dataset reader like a recording.
+    let dir = std::env::temp_dir().join(format!("pgslam-synth-room-{}", std::process::id()));
+    let cfg = eval::synthetic::SynthConfig {
+        frames: 45,
+        width: 320,
+        height: 240,
+        ..eval::synthetic::SynthConfig::default()
+    };
+    eval::synthetic::write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let mut cfg = PipelineConfig::default();
+    cfg.resolution = pgslam::Resolution::Full;
+    let mut p = Pipeline::new(cfg);
+    for f in seq.frames() {
+        p.process(f.unwrap()).unwrap();
+    }
+    let gt = seq.groundtruth.as_ref().unwrap();
+    let a = ate(gt, p.trajectory(), &evo_ate()).unwrap();
+    // A camera that stands still scores the path's own spread; tracking must do far better.
+    let mut still = eval::Trajectory::default();
+    for t in &gt.timestamps {
+        still.push(*t, gt.poses[0]);
+    }
+    let s = ate(gt, &still, &evo_ate()).unwrap();
+    eprintln!(
+        "synthetic room: ATE {:.2} cm, standing still {:.2} cm",
+        100.0 * a.stats.rmse,
+        100.0 * s.stats.rmse
+    );
+    assert_eq!(a.stats.pairs, 45);
+    assert!(
+        a.stats.rmse < 0.2 * s.stats.rmse,
+        "ATE {} m vs {} m standing still",
+        a.stats.rmse,
+        s.stats.rmse
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
