@@ -238,9 +238,10 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     };
     eval::synthetic::write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
     let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
-    let mut cfg = PipelineConfig::default();
-    cfg.resolution = pgslam::Resolution::Full;
-    let mut p = Pipeline::new(cfg);
+    let mut p = Pipeline::new(PipelineConfig {
+        resolution: pgslam::Resolution::Full,
+        ..PipelineConfig::default()
+    });
     for f in seq.frames() {
         p.process(f.unwrap()).unwrap();
     }
