@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::search::PatchFlow;
+use super::search::{PatchFlow, Placement};
 use crate::plane::Plane;
 
 /// For each coordinate, the range of patch indices whose extent covers it.
@@ -22,14 +22,6 @@ fn covering(positions: &[usize], size: usize, len: usize) -> Vec<(usize, usize)>
         .collect()
 }
 
-/// Where a patch's displacement puts it in the padded I1: the top-left integer corner and
-/// the bilinear weights every pixel of the patch shares (clamped like the search's warp).
-struct Placement {
-    x0: usize,
-    y0: usize,
-    w: [f32; 4],
-}
-
 /// The dense flow of the level: per pixel, Σ λ_i u_i / Σ λ_i over covering patches with
 /// λ_i = 1 / max(1, |I1(x + u_i) − I0(x)|).
 pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize) -> Vec<[f32; 2]> {
@@ -38,29 +30,21 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
     let cols = covering(&patches.xs, ps, w);
     let rows = covering(&patches.ys, ps, h);
     let nx = patches.xs.len();
-    let b = border as f32;
-    let (max_x, max_y) = ((i1.w - ps - 1) as f32, (i1.h - ps - 1) as f32);
-    let placements: Vec<Placement> = patches
+    let placements: Vec<(isize, isize, [f32; 4])> = patches
         .flow
         .iter()
         .enumerate()
         .map(|(k, u)| {
             let (px, py) = (patches.xs[k % nx], patches.ys[k / nx]);
-            let fx = (px as f32 + b + u[0]).clamp(0.0, max_x);
-            let fy = (py as f32 + b + u[1]).clamp(0.0, max_y);
-            let (ax, ay) = (fx.fract(), fy.fract());
-            Placement {
-                // Corner of the patch origin's sample, shifted back to the patch origin so
-                // pixel (x, y) of the level reads at (x0 + x, y0 + y).
-                x0: fx as usize - px,
-                y0: fy as usize - py,
-                w: [
-                    (1.0 - ax) * (1.0 - ay),
-                    ax * (1.0 - ay),
-                    (1.0 - ax) * ay,
-                    ax * ay,
-                ],
-            }
+            let p = Placement::new(i1, border, ps, (px, py), *u);
+            // Offsets from the patch corner, so pixel (x, y) of the level reads at
+            // (x + dx, y + dy); negative when the patch moved left or up past its padding,
+            // but x + dx ≥ 0 for every pixel the patch covers.
+            (
+                p.x0 as isize - px as isize,
+                p.y0 as isize - py as isize,
+                p.w,
+            )
         })
         .collect();
     let wp = i1.w;
@@ -74,13 +58,10 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
             for r in r0..r1 {
                 for c in c0..c1 {
                     let k = r * nx + c;
-                    let p = &placements[k];
-                    let j = (p.y0 + y) * wp + p.x0 + x;
+                    let (dx, dy, w) = placements[k];
+                    let j = (y as isize + dy) as usize * wp + (x as isize + dx) as usize;
                     let d = &i1.data;
-                    let v = p.w[0] * d[j]
-                        + p.w[1] * d[j + 1]
-                        + p.w[2] * d[j + wp]
-                        + p.w[3] * d[j + wp + 1];
+                    let v = w[0] * d[j] + w[1] * d[j + 1] + w[2] * d[j + wp] + w[3] * d[j + wp + 1];
                     let lambda = 1.0 / (v - i0v).abs().max(1.0);
                     let u = patches.flow[k];
                     su += lambda * u[0];
@@ -99,6 +80,33 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn patches_moved_past_their_padding_still_densify() {
+        // Every patch displaced 60 px left and up, more than the 2 × 8 px padding: the reads
+        // clamp to the padded image instead of wrapping, and the dense flow is the patches'.
+        let (w, h, ps, border) = (40, 30, 8, 16);
+        let mut i0 = Plane::new(w, h);
+        i0.data
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = (i % 7) as f32 * 10.0);
+        let i1 = i0.padded(border);
+        let xs = super::super::search::positions(w, ps, 4);
+        let ys = super::super::search::positions(h, ps, 4);
+        let patches = PatchFlow {
+            size: ps,
+            flow: vec![[-60.0, -60.0]; xs.len() * ys.len()],
+            xs,
+            ys,
+        };
+        let dense = densify(&patches, &i0, &i1, border);
+        assert!(
+            dense
+                .iter()
+                .all(|u| (u[0] + 60.0).abs() < 1e-3 && (u[1] + 60.0).abs() < 1e-3)
+        );
+    }
 
     #[test]
     fn every_pixel_is_covered_by_the_patches_that_contain_it() {

@@ -37,6 +37,50 @@ pub(crate) fn positions(len: usize, size: usize, stride: usize) -> Vec<usize> {
     v
 }
 
+/// Where a patch displaced by `u` sits in the padded I1: the integer corner of the patch
+/// origin and the bilinear weights that every pixel of the patch shares (the patch moves by a
+/// single translation). Clamped so the whole patch stays inside the padding.
+pub(crate) struct Placement {
+    pub x0: usize,
+    pub y0: usize,
+    pub w: [f32; 4],
+}
+
+impl Placement {
+    pub(crate) fn new(
+        i1: &Plane,
+        border: usize,
+        ps: usize,
+        (px, py): (usize, usize),
+        u: [f32; 2],
+    ) -> Self {
+        let b = border as f32;
+        let fx = (px as f32 + b + u[0]).clamp(0.0, (i1.w - ps - 1) as f32);
+        let fy = (py as f32 + b + u[1]).clamp(0.0, (i1.h - ps - 1) as f32);
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
+        Self {
+            x0,
+            y0,
+            w: [
+                (1.0 - ax) * (1.0 - ay),
+                ax * (1.0 - ay),
+                (1.0 - ax) * ay,
+                ax * ay,
+            ],
+        }
+    }
+}
+
+/// One patch of the grid: its level, template and corner.
+struct Patch<'a> {
+    level: &'a SearchLevel<'a>,
+    tpl: &'a Template,
+    px: usize,
+    py: usize,
+    ps: usize,
+}
+
 /// A patch's template (mean removed), centred gradients and inverse Hessian.
 struct Template {
     t: Vec<f32>,
@@ -104,29 +148,14 @@ impl Warp {
     /// With e = I1(x + u) − T (T has zero mean) and m = mean(e), the normalised residual is
     /// e − m, so SSD = Σe² − n·m², and since the centred Jacobian sums to zero,
     /// b = Σ J (e − m) = Σ J e: one pass, no stored residual.
-    fn residual(
-        &mut self,
-        level: &SearchLevel<'_>,
-        tpl: &Template,
-        px: usize,
-        py: usize,
-        ps: usize,
-        u: [f32; 2],
-    ) -> Residual {
-        let b = level.border as f32;
+    fn residual(&mut self, p: &Patch<'_>, u: [f32; 2]) -> Residual {
+        let (level, tpl, ps) = (p.level, p.tpl, p.ps);
         let wp = level.i1.w;
-        let max_x = (level.i1.w - ps - 1) as f32;
-        let max_y = (level.i1.h - ps - 1) as f32;
-        let fx = (px as f32 + b + u[0]).clamp(0.0, max_x);
-        let fy = (py as f32 + b + u[1]).clamp(0.0, max_y);
-        let (x0, y0) = (fx as usize, fy as usize);
-        let (ax, ay) = (fx - x0 as f32, fy - y0 as f32);
-        let (w00, w10, w01, w11) = (
-            (1.0 - ax) * (1.0 - ay),
-            ax * (1.0 - ay),
-            (1.0 - ax) * ay,
-            ax * ay,
-        );
+        let Placement {
+            x0,
+            y0,
+            w: [w00, w10, w01, w11],
+        } = Placement::new(level.i1, level.border, ps, (p.px, p.py), u);
         for j in 0..ps {
             let r0 = &level.i1.data[(y0 + j) * wp + x0..(y0 + j) * wp + x0 + ps + 1];
             let r1 = &level.i1.data[(y0 + j + 1) * wp + x0..(y0 + j + 1) * wp + x0 + ps + 1];
@@ -171,24 +200,14 @@ impl Warp {
 
     /// `iterations` Gauss–Newton steps from `u`; returns the lowest-SSD displacement seen and
     /// its SSD.
-    #[allow(clippy::too_many_arguments)]
-    fn descend(
-        &mut self,
-        level: &SearchLevel<'_>,
-        tpl: &Template,
-        px: usize,
-        py: usize,
-        ps: usize,
-        mut u: [f32; 2],
-        iterations: usize,
-    ) -> ([f32; 2], f32) {
+    fn descend(&mut self, p: &Patch<'_>, mut u: [f32; 2], iterations: usize) -> ([f32; 2], f32) {
         let mut best = (u, f32::INFINITY);
         for _ in 0..iterations {
-            let r = self.residual(level, tpl, px, py, ps, u);
+            let r = self.residual(p, u);
             if r.ssd < best.1 {
                 best = (u, r.ssd);
             }
-            let [a, b, c] = tpl.h_inv;
+            let [a, b, c] = p.tpl.h_inv;
             let (dx, dy) = (a * r.bx + b * r.by, b * r.bx + c * r.by);
             // Inverse compositional: the template's step is undone on the warp.
             u = [u[0] - dx, u[1] - dy];
@@ -196,7 +215,7 @@ impl Warp {
                 break;
             }
         }
-        let ssd = self.residual(level, tpl, px, py, ps, u).ssd;
+        let ssd = self.residual(p, u).ssd;
         if ssd < best.1 {
             best = (u, ssd);
         }
@@ -241,30 +260,44 @@ pub(crate) fn inverse_search(
                     row[c] = start[c];
                     continue;
                 };
+                let patch = Patch {
+                    level,
+                    tpl,
+                    px: xs[c],
+                    py,
+                    ps,
+                };
                 let mut u = start[c];
                 if c > 0 {
-                    let own = warp.residual(level, tpl, xs[c], py, ps, u).ssd;
-                    let left = warp.residual(level, tpl, xs[c], py, ps, row[c - 1]).ssd;
+                    let own = warp.residual(&patch, u).ssd;
+                    let left = warp.residual(&patch, row[c - 1]).ssd;
                     if left < own {
                         u = row[c - 1];
                     }
                 }
-                (row[c], cost[c]) = warp.descend(level, tpl, xs[c], py, ps, u, first);
+                (row[c], cost[c]) = warp.descend(&patch, u, first);
             }
             // Backward pass: the right neighbour's result is the other candidate.
             for c in (0..nx).rev() {
                 let Some(tpl) = &templates[c] else {
                     continue;
                 };
+                let patch = Patch {
+                    level,
+                    tpl,
+                    px: xs[c],
+                    py,
+                    ps,
+                };
                 let mut u = row[c];
                 if c + 1 < nx && second > 0 {
-                    let right = warp.residual(level, tpl, xs[c], py, ps, row[c + 1]).ssd;
+                    let right = warp.residual(&patch, row[c + 1]).ssd;
                     if right < cost[c] {
                         u = row[c + 1];
                     }
                 }
                 if second > 0 {
-                    (u, _) = warp.descend(level, tpl, xs[c], py, ps, u, second);
+                    (u, _) = warp.descend(&patch, u, second);
                 }
                 // A patch that wandered farther than its own size has lost its match.
                 let d = [u[0] - start[c][0], u[1] - start[c][1]];
