@@ -253,19 +253,21 @@ pub(crate) fn inverse_search(
                 .iter()
                 .map(|&px| init[(py + ps / 2) * w + px + ps / 2])
                 .collect();
-            // Forward pass: start from the coarser flow or the left neighbour, whichever fits.
-            let mut cost = vec![f32::INFINITY; nx];
-            for c in 0..nx {
-                let Some(tpl) = &templates[c] else {
-                    row[c] = start[c];
-                    continue;
-                };
-                let patch = Patch {
+            let patch = |c: usize| {
+                templates[c].as_ref().map(|tpl| Patch {
                     level,
                     tpl,
                     px: xs[c],
                     py,
                     ps,
+                })
+            };
+            // Forward pass: start from the coarser flow or the left neighbour, whichever fits.
+            let mut cost = vec![f32::INFINITY; nx];
+            for c in 0..nx {
+                let Some(patch) = patch(c) else {
+                    row[c] = start[c];
+                    continue;
                 };
                 let mut u = start[c];
                 if c > 0 {
@@ -279,15 +281,8 @@ pub(crate) fn inverse_search(
             }
             // Backward pass: the right neighbour's result is the other candidate.
             for c in (0..nx).rev() {
-                let Some(tpl) = &templates[c] else {
+                let Some(patch) = patch(c) else {
                     continue;
-                };
-                let patch = Patch {
-                    level,
-                    tpl,
-                    px: xs[c],
-                    py,
-                    ps,
                 };
                 let mut u = row[c];
                 if c + 1 < nx && second > 0 {
