@@ -39,6 +39,14 @@ pub enum Error {
         /// What is not supported.
         reason: String,
     },
+    /// A rendering backend (a GPU device) failed.
+    #[error("{backend} backend: {reason}")]
+    Backend {
+        /// Which backend.
+        backend: &'static str,
+        /// What failed.
+        reason: String,
+    },
     /// A PLY file that cannot be read as a 3DGS splat file.
     #[error("{}: invalid PLY: {reason}", path.display())]
     InvalidPly {

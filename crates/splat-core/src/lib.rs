@@ -24,7 +24,7 @@
 //!
 //! # Modules
 //! [`camera`], [`pose`], [`image`], [`gaussians`], [`render`] (forward), [`backward`],
-//! [`loss`], [`optim`], [`ply`].
+//! [`loss`], [`optim`], [`ply`], [`rasterizer`] (the backend interface).
 
 pub mod backward;
 mod bin;
@@ -39,6 +39,7 @@ pub mod ply;
 pub mod pose;
 mod project;
 mod rasterize;
+pub mod rasterizer;
 pub mod render;
 
 pub use backward::{Gradients, ImageGrads};
@@ -47,6 +48,7 @@ pub use error::{Error, Result};
 pub use gaussians::{GaussianCloud, GaussianInit};
 pub use image::{DepthImage, Frame, Image, Mask, PixelRect, RgbImage};
 pub use pose::{Pose, Twist};
+pub use rasterizer::{CpuRasterizer, Rasterizer};
 pub use render::{
     Contributors, Render, RenderOptions, RenderStats, ScreenSplat, project_splats, render,
 };

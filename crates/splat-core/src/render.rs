@@ -59,6 +59,30 @@ pub struct Contributors {
 }
 
 impl Contributors {
+    /// Contributors of a `width`-wide region from row-major `ids` and `weights` (`k` per
+    /// pixel), for other backends.
+    ///
+    /// # Errors
+    /// [`Error::SizeMismatch`] when the lists are not `k` per pixel of whole rows, or `k` is 0
+    /// or above [`MAX_TOP_K`].
+    pub fn new(k: usize, width: u32, ids: Vec<u32>, weights: Vec<f32>) -> Result<Self> {
+        let row = k * width as usize;
+        if k == 0 || k > MAX_TOP_K || row == 0 || ids.len() % row != 0 || ids.len() != weights.len()
+        {
+            return Err(Error::SizeMismatch {
+                what: "top-K contributors".into(),
+                expected: format!("1..={MAX_TOP_K} slots per pixel of {width}-pixel rows"),
+                got: format!("k {k}, {} ids, {} weights", ids.len(), weights.len()),
+            });
+        }
+        Ok(Self {
+            k,
+            ids,
+            weights,
+            width,
+        })
+    }
+
     /// The (index, weight) pairs of pixel `(x, y)` of the rendered region, heaviest first.
     pub fn pixel(&self, x: u32, y: u32) -> impl Iterator<Item = (u32, f32)> + '_ {
         let i = (y as usize * self.width as usize + x as usize) * self.k;
@@ -94,7 +118,16 @@ pub struct Render {
     pub contributors: Option<Contributors>,
     /// Work counters.
     pub stats: RenderStats,
-    pub(crate) state: ForwardState,
+    pub(crate) state: ViewState,
+}
+
+/// Who can run the backward pass of a view.
+#[derive(Clone, Debug)]
+pub(crate) enum ViewState {
+    /// Rendered here: what [`Render::backward`] needs.
+    Cpu(Box<ForwardState>),
+    /// Rendered by another backend, which keeps its own state and knows the view by `tag`.
+    Backend { tag: u64 },
 }
 
 /// What the backward pass reuses from the forward pass.
@@ -113,6 +146,50 @@ pub(crate) struct ForwardState {
 }
 
 impl Render {
+    /// A view rendered by another backend (e.g. splat-wgpu), which keeps the state of its
+    /// backward pass itself and recognises the view by `tag`.
+    ///
+    /// # Errors
+    /// [`Error::SizeMismatch`] when the images (and contributors) differ in size.
+    pub fn from_backend(
+        color: RgbImage,
+        depth: DepthImage,
+        alpha: Image<f32>,
+        contributors: Option<Contributors>,
+        stats: RenderStats,
+        tag: u64,
+    ) -> Result<Self> {
+        let (w, h) = (color.width(), color.height());
+        depth.check_size("backend depth image", w, h)?;
+        alpha.check_size("backend alpha image", w, h)?;
+        if let Some(c) = &contributors {
+            if c.width != w || c.ids.len() != c.k * w as usize * h as usize {
+                return Err(Error::SizeMismatch {
+                    what: "backend top-K contributors".into(),
+                    expected: format!("{} slots for {w}×{h} pixels", c.k),
+                    got: format!("{} ids over {}-pixel rows", c.ids.len(), c.width),
+                });
+            }
+        }
+        Ok(Self {
+            color,
+            depth,
+            alpha,
+            contributors,
+            stats,
+            state: ViewState::Backend { tag },
+        })
+    }
+
+    /// The tag of a view rendered by another backend ([`Render::from_backend`]); `None` for
+    /// views rendered by splat-core.
+    pub fn backend_tag(&self) -> Option<u64> {
+        match self.state {
+            ViewState::Cpu(_) => None,
+            ViewState::Backend { tag } => Some(tag),
+        }
+    }
+
     /// Expected depth d_p / (1 − T_N) where alpha > `min_alpha`, else 0.
     pub fn normalized_depth(&self, min_alpha: f32) -> DepthImage {
         let data = self
@@ -131,8 +208,17 @@ fn invalid(reason: String) -> Error {
     Error::InvalidOption { reason }
 }
 
-/// Validates inputs and returns the region to render.
-fn check_inputs(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> Result<PixelRect> {
+/// Checks a render's inputs as [`render`] does, returning the region it covers (the whole
+/// image without [`RenderOptions::region`]): the one definition of valid input that every
+/// backend applies.
+///
+/// # Errors
+/// As [`render`].
+pub fn check_inputs(
+    cloud: &GaussianCloud,
+    camera: &Camera,
+    opts: &RenderOptions,
+) -> Result<PixelRect> {
     cloud.validate()?;
     if cloud.sh_degree() != 0 {
         return Err(Error::Unsupported {
@@ -387,7 +473,7 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
             intersections: bins.ids.len(),
             fragments,
         },
-        state: ForwardState {
+        state: ViewState::Cpu(Box::new(ForwardState {
             cam,
             grid,
             background: opts.background,
@@ -397,7 +483,7 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
             bins,
             t_final,
             last,
-        },
+        })),
     })
 }
 

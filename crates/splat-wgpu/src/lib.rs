@@ -1,27 +1,34 @@
 //! GPU backend of the pgslam Gaussian rasterizer: WGSL compute kernels (in the workspace's
 //! `shaders/`) run through wgpu, checked against splat-core, the CPU oracle.
 //!
-//! Status:
-//! - [`Gpu::project`]: the projection kernel (`shaders/project.wgsl`, the twin of splat-core's
-//!   EWA projection and footprint), matching [`splat_core::project_splats`] on Mesa's
-//!   lavapipe.
-//! - [`Gpu::render`]: forward colour, depth and alpha (`shaders/rasterize.wgsl`, one workgroup
-//!   per 16×16 tile), matching [`splat_core::render`]. The tile binning and depth sort still
-//!   run on the host between the two kernels.
-//! - Not built yet: GPU binning and radix sort, top-K contributors, masks and regions, the
-//!   backward pass, persistent buffers, the `Rasterizer` trait and `pgslam --backend`.
+//! [`GpuRasterizer`] implements [`splat_core::Rasterizer`], so mapping and tracking run on
+//! either backend. The pipeline per render:
+//!
+//! ```text
+//! project ─▶ tile counts ─▶ prefix sum ─▶ (tile, depth) keys ─▶ radix sort ─▶ tile ranges
+//!         ─▶ rasterize (colour, depth, alpha, top-K, final T)
+//! backward: rasterize_backward (per-tile sums, f32 atomics or CAS) ─▶ project_backward
+//! ```
+//! Buffers persist across calls (they grow, never shrink), so an optimisation loop allocates
+//! only on its first step. Gradients are summed over tiles in whatever order the device runs
+//! them: unlike splat-core, they are not bitwise reproducible run to run (the differences
+//! are rounding-level; see the parity tests for the measured tolerances).
 //!
 //! ```no_run
-//! # fn f(cloud: &splat_core::GaussianCloud, camera: &splat_core::Camera) -> Result<(), splat_wgpu::Error> {
-//! let gpu = splat_wgpu::Gpu::new()?;
-//! let splats = gpu.project(cloud, camera, &splat_core::RenderOptions::default())?;
+//! # fn f(cloud: &splat_core::GaussianCloud, camera: &splat_core::Camera) -> splat_core::Result<()> {
+//! use splat_core::Rasterizer;
+//! let mut gpu = splat_wgpu::GpuRasterizer::new(splat_wgpu::Gpu::new()?);
+//! let view = gpu.render(cloud, camera, &splat_core::RenderOptions::default())?;
 //! # Ok(()) }
 //! ```
 
+mod bin;
+mod bytes;
 mod context;
+mod pool;
 mod project;
-mod rasterize;
+mod rasterizer;
 pub mod shaders;
 
-pub use context::{Error, Gpu};
-pub use rasterize::GpuRender;
+pub use context::{Error, Gpu, GpuOptions};
+pub use rasterizer::GpuRasterizer;

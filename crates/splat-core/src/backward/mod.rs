@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::bin::{GAUSSIAN_BLOCK, TILE};
 use crate::project::project_gaussian;
 use crate::rasterize::TILE_PIXELS;
-use crate::render::{per_tile, tile_major_index};
+use crate::render::{ForwardState, ViewState, per_tile, tile_major_index};
 use crate::{DepthImage, Error, GaussianCloud, Image, Render, Result, RgbImage, Twist};
 use project::{GaussianGrad, project_backward};
 use rasterize::{SplatGrad, TileGradInput, backward_tile};
@@ -24,6 +24,25 @@ pub struct ImageGrads<'a> {
     pub depth: Option<&'a DepthImage>,
     /// dL/d accumulated alpha.
     pub alpha: Option<&'a Image<f32>>,
+}
+
+impl ImageGrads<'_> {
+    /// Checks that every gradient image is `width`×`height` (the rendered region).
+    ///
+    /// # Errors
+    /// [`Error::SizeMismatch`] naming the first image of the wrong size.
+    pub fn check_size(&self, width: u32, height: u32) -> Result<()> {
+        if let Some(g) = self.color {
+            g.check_size("colour gradient", width, height)?;
+        }
+        if let Some(g) = self.depth {
+            g.check_size("depth gradient", width, height)?;
+        }
+        if let Some(g) = self.alpha {
+            g.check_size("alpha gradient", width, height)?;
+        }
+        Ok(())
+    }
 }
 
 /// Gradients of the loss, one entry per Gaussian in each array (same order as the cloud).
@@ -56,7 +75,7 @@ impl Render {
     /// [`Error::SizeMismatch`] when `cloud` is not the rendered cloud's size or a gradient image
     /// is not the rendered region's size.
     pub fn backward(&self, cloud: &GaussianCloud, grads: &ImageGrads) -> Result<Gradients> {
-        let st = &self.state;
+        let st = self.cpu_state()?;
         if cloud.len() != st.n_gaussians {
             return Err(Error::SizeMismatch {
                 what: "cloud passed to backward".into(),
@@ -64,24 +83,26 @@ impl Render {
                 got: cloud.len().to_string(),
             });
         }
-        let (w, h) = (st.grid.region.width, st.grid.region.height);
-        if let Some(g) = grads.color {
-            g.check_size("colour gradient", w, h)?;
-        }
-        if let Some(g) = grads.depth {
-            g.check_size("depth gradient", w, h)?;
-        }
-        if let Some(g) = grads.alpha {
-            g.check_size("alpha gradient", w, h)?;
-        }
+        grads.check_size(st.grid.region.width, st.grid.region.height)?;
 
-        let splat_grads = self.splat_grads(grads);
-        Ok(self.gaussian_grads(cloud, &splat_grads))
+        let splat_grads = self.splat_grads(st, grads);
+        Ok(self.gaussian_grads(st, cloud, &splat_grads))
+    }
+
+    /// The forward state of a view splat-core rendered.
+    fn cpu_state(&self) -> Result<&ForwardState> {
+        match &self.state {
+            ViewState::Cpu(st) => Ok(st),
+            ViewState::Backend { .. } => Err(Error::Unsupported {
+                reason: "backward of a view another backend rendered: call that backend's \
+                         Rasterizer::backward"
+                    .into(),
+            }),
+        }
     }
 
     /// Per-splat screen-space gradients, summed over tiles in a fixed order.
-    fn splat_grads(&self, grads: &ImageGrads) -> Vec<SplatGrad> {
-        let st = &self.state;
+    fn splat_grads(&self, st: &ForwardState, grads: &ImageGrads) -> Vec<SplatGrad> {
         let grid = &st.grid;
         let width = grid.region.width as usize;
         let mut slots = vec![[0.0f32; 10]; st.bins.ids.len()];
@@ -151,8 +172,12 @@ impl Render {
 
     /// Chains splat gradients through the projection, per Gaussian, and sums the pose part
     /// over fixed blocks so the total does not depend on the thread count.
-    fn gaussian_grads(&self, cloud: &GaussianCloud, splat_grads: &[SplatGrad]) -> Gradients {
-        let st = &self.state;
+    fn gaussian_grads(
+        &self,
+        st: &ForwardState,
+        cloud: &GaussianCloud,
+        splat_grads: &[SplatGrad],
+    ) -> Gradients {
         let n = cloud.len();
         let per: Vec<(GaussianGrad, f32, bool)> = (0..n)
             .into_par_iter()
