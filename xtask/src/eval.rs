@@ -183,7 +183,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
 /// Runs pgslam on every frame of `seq` and returns its trajectory.
 fn run_pipeline(seq: &Sequence, config: pgslam::PipelineConfig) -> anyhow::Result<Trajectory> {
     let start = std::time::Instant::now();
-    let mut p = pgslam::Pipeline::new(config);
+    let mut p = pgslam::Pipeline::new(config)?;
     for (i, frame) in seq.frames().enumerate() {
         p.process(frame?)?;
         if (i + 1) % 50 == 0 {

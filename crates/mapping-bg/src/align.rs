@@ -8,7 +8,7 @@ use faer::Mat;
 use glam::{DVec3, Vec3};
 use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{AdamConfig, AdamState};
-use splat_core::{Camera, GaussianCloud, Pose, RenderOptions, Twist, render};
+use splat_core::{Camera, GaussianCloud, Pose, Rasterizer, RenderOptions, Twist};
 
 use crate::LocalMap;
 
@@ -243,6 +243,7 @@ pub fn delta_gradient(c: &Pose, g: Twist) -> Twist {
 
 /// Appearance refinement of ΔT (eq. 12): map n+1, moved by ΔT, rendered from map n's keyframes.
 fn refine_appearance(
+    raster: &mut dyn Rasterizer,
     reference: &LocalMap,
     moving: &GaussianCloud,
     mut delta: Pose,
@@ -261,7 +262,7 @@ fn refine_appearance(
             intrinsics: kf.frame.intrinsics,
             camera_from_world: c * delta,
         };
-        let out = render(moving, &cam, &RenderOptions::default())?;
+        let out = raster.render(moving, &cam, &RenderOptions::default())?;
         let loss = appearance(
             &out.color,
             &out.depth,
@@ -269,7 +270,7 @@ fn refine_appearance(
             &kf.frame.depth,
             AppearanceWeights::default(),
         )?;
-        let g = out.backward(moving, &loss.grads())?;
+        let g = raster.backward(&out, moving, &loss.grads())?;
         let eta = delta_gradient(&c, g.pose).to_array().map(|v| v as f32);
         let (mut rho, mut phi) = ([0.0f32; 3], [0.0f32; 3]);
         st_t.step(&mut rho, &eta[..3], cfg.lr_translation, &adam);
@@ -285,6 +286,7 @@ fn refine_appearance(
 /// # Errors
 /// A render error.
 pub fn align_neighbours(
+    raster: &mut dyn Rasterizer,
     reference: &LocalMap,
     moving: &LocalMap,
     cfg: &MapAlignConfig,
@@ -293,7 +295,7 @@ pub fn align_neighbours(
     let mut delta = Pose::IDENTITY;
     for _ in 0..cfg.alternations {
         delta = icp(&grid, &moving.cloud.means, delta, cfg);
-        delta = refine_appearance(reference, &moving.cloud, delta, cfg)?;
+        delta = refine_appearance(raster, reference, &moving.cloud, delta, cfg)?;
     }
     Ok(delta)
 }

@@ -31,7 +31,7 @@ use glam::{Quat, Vec2, Vec3};
 use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{GaussianAdam, GroupRates};
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, Mask, Pose, RenderOptions, Result, render,
+    Camera, Frame, GaussianCloud, GaussianInit, Mask, Pose, Rasterizer, RenderOptions, Result,
 };
 
 /// Mapping options (TOML section `[mapping]`).
@@ -192,11 +192,12 @@ impl LocalMap {
     /// A render error.
     pub fn new_observation_mask(
         &self,
+        raster: &mut dyn Rasterizer,
         frame: &Frame,
         pose: &Pose,
         cfg: &MappingConfig,
     ) -> Result<Mask> {
-        let out = render(
+        let out = raster.render(
             &self.cloud,
             &Camera::from_world_pose(frame.intrinsics, *pose),
             &RenderOptions::default(),
@@ -255,8 +256,14 @@ impl LocalMap {
     ///
     /// # Errors
     /// A render error.
-    pub fn add_keyframe(&mut self, frame: Frame, pose: Pose, cfg: &MappingConfig) -> Result<usize> {
-        let mask = self.new_observation_mask(&frame, &pose, cfg)?;
+    pub fn add_keyframe(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        frame: Frame,
+        pose: Pose,
+        cfg: &MappingConfig,
+    ) -> Result<usize> {
+        let mask = self.new_observation_mask(raster, &frame, &pose, cfg)?;
         let added = self.add_gaussians(&frame, &pose, &mask, cfg);
         self.keyframes.push(Keyframe { pose, frame });
         Ok(added)
@@ -267,7 +274,7 @@ impl LocalMap {
     ///
     /// # Errors
     /// A render error.
-    pub fn optimize(&mut self, cfg: &MappingConfig) -> Result<f64> {
+    pub fn optimize(&mut self, raster: &mut dyn Rasterizer, cfg: &MappingConfig) -> Result<f64> {
         let start = self.keyframes.len().saturating_sub(cfg.window.max(1));
         let n_views = self.keyframes.len() - start;
         let mut last_losses = vec![0.0; n_views];
@@ -280,7 +287,7 @@ impl LocalMap {
             };
             let kf = &self.keyframes[start + v];
             let cam = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
-            let out = render(&self.cloud, &cam, &RenderOptions::default())?;
+            let out = raster.render(&self.cloud, &cam, &RenderOptions::default())?;
             let loss = appearance(
                 &out.color,
                 &out.depth,
@@ -289,7 +296,7 @@ impl LocalMap {
                 cfg.weights(),
             )?;
             last_losses[v] = loss.value;
-            let mut grads = out.backward(&self.cloud, &loss.grads())?;
+            let mut grads = raster.backward(&out, &self.cloud, &loss.grads())?;
             // Scale regulariser: ½·w·Σ max(0, log s − log s_max)².
             let log_max = cfg.max_scale_m.ln();
             for (g, s) in grads.log_scales.iter_mut().zip(&self.cloud.log_scales) {

@@ -4,7 +4,7 @@
 
 use faer::Mat;
 use faer::linalg::solvers::Solve;
-use splat_core::{Pose, Twist};
+use splat_core::{Pose, Rasterizer, Twist};
 
 use crate::align::{Grid, align_neighbours};
 use crate::{LocalMap, MapAlignConfig};
@@ -118,6 +118,7 @@ pub struct LoopClosure {
 /// # Errors
 /// A render error of the alignment.
 pub fn detect_loop(
+    raster: &mut dyn Rasterizer,
     maps: &[LocalMap],
     newest: usize,
     cfg: &LoopClosureConfig,
@@ -137,7 +138,7 @@ pub fn detect_loop(
     let Some((reference, overlap_fraction)) = best else {
         return Ok(None);
     };
-    let measured = align_neighbours(&maps[reference], moving, align)?;
+    let measured = align_neighbours(raster, &maps[reference], moving, align)?;
     if measured.translation.length() > cfg.max_correction_m
         || measured.angle_rad().to_degrees() > cfg.max_correction_deg
     {

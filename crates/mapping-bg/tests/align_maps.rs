@@ -8,8 +8,8 @@ use mapping_bg::{
     detect_loop, transform_cloud,
 };
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, Image, ImageGrads, Intrinsics, Pose, RenderOptions,
-    Twist, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Image, ImageGrads, Intrinsics, Pose,
+    RenderOptions, Twist, render,
 };
 
 /// A room corner (three textured planes), so ICP is constrained in every direction.
@@ -150,14 +150,22 @@ fn a_misplaced_neighbour_map_is_pulled_back() {
     let p0 = Pose::IDENTITY;
     let p1 = Pose::try_new(DQuat::from_rotation_y(0.1), DVec3::new(0.1, 0.0, 0.05)).unwrap();
     let mut reference = LocalMap::new(0, frame(&cloud, p0), p0, &cfg);
-    reference.add_keyframe(frame(&cloud, p1), p1, &cfg).unwrap();
-    reference.optimize(&cfg).unwrap();
+    reference
+        .add_keyframe(&mut CpuRasterizer, frame(&cloud, p1), p1, &cfg)
+        .unwrap();
+    reference.optimize(&mut CpuRasterizer, &cfg).unwrap();
     // Map n+1 built from a drifted pose: everything it holds is off by `err`.
     let err = Pose::exp(Twist::from_array([0.03, -0.02, 0.02, 0.01, 0.015, -0.01]));
     let mut moving = LocalMap::new(1, frame(&cloud, p1), p1, &cfg);
-    moving.optimize(&cfg).unwrap();
+    moving.optimize(&mut CpuRasterizer, &cfg).unwrap();
     transform_cloud(&mut moving.cloud, &err);
-    let delta = align_neighbours(&reference, &moving, &MapAlignConfig::default()).unwrap();
+    let delta = align_neighbours(
+        &mut CpuRasterizer,
+        &reference,
+        &moving,
+        &MapAlignConfig::default(),
+    )
+    .unwrap();
     let residual = delta * err;
     let (before, after) = (displacement(&cloud, &err), displacement(&cloud, &residual));
     assert!(
@@ -181,7 +189,8 @@ fn icp_alone_reduces_the_misplacement() {
         alternations: 1,
         ..MapAlignConfig::default()
     };
-    let residual = align_neighbours(&reference, &moving, &icp_only).unwrap() * err;
+    let residual =
+        align_neighbours(&mut CpuRasterizer, &reference, &moving, &icp_only).unwrap() * err;
     let (before, after) = (displacement(&cloud, &err), displacement(&cloud, &residual));
     // Point-to-plane measured 7.4 cm → 0.17 cm here (point-to-point managed 5.2 cm).
     assert!(after < 0.1 * before, "ICP: {before} m → {after} m");
@@ -223,6 +232,7 @@ fn a_loop_to_an_older_map_corrects_the_drifted_ones() {
     let err = Pose::exp(Twist::from_array([0.02, 0.0, -0.015, 0.0, 0.01, 0.005]));
     let (maps, truth) = drifting_maps(&err);
     let lc = detect_loop(
+        &mut CpuRasterizer,
         &maps,
         3,
         &LoopClosureConfig::default(),
@@ -253,12 +263,26 @@ fn maps_that_do_not_overlap_close_no_loop() {
     ])));
     let cfg = LoopClosureConfig::default();
     assert_eq!(
-        detect_loop(&maps, 3, &cfg, &MapAlignConfig::default()).unwrap(),
+        detect_loop(
+            &mut CpuRasterizer,
+            &maps,
+            3,
+            &cfg,
+            &MapAlignConfig::default()
+        )
+        .unwrap(),
         None
     );
     // Neighbours are never loop candidates: map 1 is map 2's neighbour, map 0 is fine.
     assert_eq!(
-        detect_loop(&maps[..2], 1, &cfg, &MapAlignConfig::default()).unwrap(),
+        detect_loop(
+            &mut CpuRasterizer,
+            &maps[..2],
+            1,
+            &cfg,
+            &MapAlignConfig::default()
+        )
+        .unwrap(),
         None
     );
 }

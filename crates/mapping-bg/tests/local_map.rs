@@ -5,7 +5,8 @@
 use glam::{Quat, Vec3};
 use mapping_bg::{LocalMap, MappingConfig};
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
+    render,
 };
 
 fn frame() -> Frame {
@@ -47,14 +48,19 @@ fn optimisation_lowers_the_loss_and_explains_the_keyframe() {
     let mut map = LocalMap::new(3, f.clone(), Pose::IDENTITY, &cfg);
     assert!(map.cloud.local_map_ids.iter().all(|&id| id == 3));
     let first = map
-        .optimize(&MappingConfig {
-            iterations: 1,
-            ..cfg
-        })
+        .optimize(
+            &mut CpuRasterizer,
+            &MappingConfig {
+                iterations: 1,
+                ..cfg
+            },
+        )
         .unwrap();
-    let later = map.optimize(&cfg).unwrap();
+    let later = map.optimize(&mut CpuRasterizer, &cfg).unwrap();
     assert!(later < 0.7 * first, "loss {first} → {later}");
-    let mask = map.new_observation_mask(&f, &Pose::IDENTITY, &cfg).unwrap();
+    let mask = map
+        .new_observation_mask(&mut CpuRasterizer, &f, &Pose::IDENTITY, &cfg)
+        .unwrap();
     let unexplained = mask.as_slice().iter().filter(|m| **m).count();
     assert!(
         unexplained * 10 < mask.as_slice().len(),
@@ -68,7 +74,9 @@ fn an_empty_map_sees_everything_as_new() {
     let cfg = MappingConfig::default();
     let mut map = LocalMap::new(0, f.clone(), Pose::IDENTITY, &cfg);
     map.cloud = GaussianCloud::new();
-    let mask = map.new_observation_mask(&f, &Pose::IDENTITY, &cfg).unwrap();
+    let mask = map
+        .new_observation_mask(&mut CpuRasterizer, &f, &Pose::IDENTITY, &cfg)
+        .unwrap();
     let valid = f.depth.as_slice().iter().filter(|d| **d > 0.0).count();
     assert_eq!(mask.as_slice().iter().filter(|m| **m).count(), valid);
 }

@@ -12,6 +12,7 @@ use std::time::Instant;
 use eval::datasets::{OpenOptions, Sequence};
 use eval::{Association, associate};
 use mapping_bg::{LocalMap, MappingConfig};
+use splat_core::CpuRasterizer;
 use tracking::{AdamPoseConfig, Tracker, TrackingConfig, adam_localize};
 
 fn main() -> anyhow::Result<()> {
@@ -55,7 +56,7 @@ fn main() -> anyhow::Result<()> {
         let f0 = seq.frame(i - 1)?.downscaled(2);
         let f1 = seq.frame(i)?.downscaled(2);
         let mut map = LocalMap::new(0, f0, p0, &mapping);
-        map.optimize(&mapping)?;
+        map.optimize(&mut CpuRasterizer, &mapping)?;
         let err = |p: splat_core::Pose| {
             let e = p.inverse() * p1;
             (e.translation.length(), e.angle_rad().to_degrees())
@@ -63,11 +64,11 @@ fn main() -> anyhow::Result<()> {
         prior_err.push(err(p0));
         let t = Instant::now();
         let mut tracker = Tracker::new(TrackingConfig::default());
-        let gn = tracker.track(&map.cloud, &f1, p0)?;
+        let gn = tracker.track(&mut CpuRasterizer, &map.cloud, &f1, p0)?;
         gn_ms += t.elapsed().as_secs_f64() * 1e3;
         gn_err.push(err(gn.pose));
         let t = Instant::now();
-        let (ad, _) = adam_localize(&map.cloud, &f1, p0, &adam_cfg)?;
+        let (ad, _) = adam_localize(&mut CpuRasterizer, &map.cloud, &f1, p0, &adam_cfg)?;
         ad_ms += t.elapsed().as_secs_f64() * 1e3;
         ad_err.push(err(ad));
     }

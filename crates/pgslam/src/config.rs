@@ -5,6 +5,8 @@ use std::path::Path;
 use mapping_bg::MappingConfig;
 use tracking::TrackingConfig;
 
+use crate::Backend;
+
 /// Processing resolution.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
@@ -21,6 +23,8 @@ pub enum Resolution {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
+    /// Rendering backend: `"cpu"` or `"wgpu"`.
+    pub backend: Backend,
     /// Tracking and mapping resolution.
     pub resolution: Resolution,
     /// Every `keyframe_every`-th tracked frame becomes a keyframe of the local map.
@@ -37,6 +41,7 @@ pub struct PipelineConfig {
 impl Default for PipelineConfig {
     fn default() -> Self {
         Self {
+            backend: Backend::Cpu,
             resolution: Resolution::Half,
             keyframe_every: 5,
             recover_after: 5,

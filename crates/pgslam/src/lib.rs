@@ -10,9 +10,11 @@
 //! maps and loop closure. Foreground (humans, items), stage-2 tracking and the optical-flow
 //! constraint come with their issues.
 
+mod backend;
 pub mod config;
 pub mod demo;
 mod pipeline;
 
+pub use backend::Backend;
 pub use config::{PipelineConfig, Resolution};
 pub use pipeline::{FrameReport, Pipeline, StageTimes};

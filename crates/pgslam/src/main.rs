@@ -1,5 +1,5 @@
 //! The `pgslam` binary: `pgslam run [SEQ_DIR] --out DIR [--config F] [--max-frames N]
-//! [--stride K] [--resolution full|half]`.
+//! [--stride K] [--resolution full|half] [--backend cpu|wgpu]`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use eval::datasets::{OpenOptions, Sequence};
 use eval::{Alignment, Association, AteOptions, Trajectory, ate};
-use pgslam::{Pipeline, PipelineConfig, Resolution, demo::Demo};
+use pgslam::{Backend, Pipeline, PipelineConfig, Resolution, demo::Demo};
 use splat_core::{Camera, Frame, RenderOptions, render};
 
 #[derive(Parser)]
@@ -48,6 +48,9 @@ struct RunArgs {
     /// Processing resolution (overrides the config file).
     #[arg(long, value_enum)]
     resolution: Option<Resolution>,
+    /// Rendering backend (overrides the config file): the CPU rasterizer or the wgpu kernels.
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
 }
 
 /// Frames from a dataset or the demo, with the ground truth if any.
@@ -129,6 +132,9 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
     if let Some(r) = a.resolution {
         config.resolution = r;
     }
+    if let Some(b) = a.backend {
+        config.backend = b;
+    }
     anyhow::ensure!(a.stride >= 1, "--stride must be at least 1");
     let source = match &a.seq_dir {
         Some(dir) => Source::Dataset(Box::new(
@@ -151,7 +157,7 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let mut pipeline = Pipeline::new(config);
+    let mut pipeline = Pipeline::new(config).context("opening the rendering backend")?;
     let start = Instant::now();
     let (mut io_ms, mut failed) = (0.0, 0usize);
     for (n, &i) in indices.iter().enumerate() {
@@ -196,6 +202,7 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
     let frames = indices.len();
     let summary = serde_json::json!({
         "sequence": source.name(),
+        "backend": pipeline.backend_name(),
         "frames": frames,
         "tracking_failures": failed,
         "wall_s": wall_s,

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use eval::Trajectory;
 use mapping_bg::{LocalMap, LoopClosure, align_neighbours, detect_loop};
-use splat_core::{Frame, GaussianCloud, Pose};
+use splat_core::{Frame, GaussianCloud, Pose, Rasterizer};
 use tracking::Tracker;
 
 use crate::{PipelineConfig, Resolution};
@@ -34,6 +34,7 @@ pub struct FrameReport {
 /// PG-SLAM's pipeline (static background part).
 pub struct Pipeline {
     config: PipelineConfig,
+    raster: Box<dyn Rasterizer>,
     tracker: Tracker,
     finished_maps: Vec<LocalMap>,
     map: Option<LocalMap>,
@@ -48,9 +49,19 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// A pipeline with no frame yet.
-    pub fn new(config: PipelineConfig) -> Self {
+    /// A pipeline with no frame yet, rendering with `config.backend`.
+    ///
+    /// # Errors
+    /// When the backend cannot be opened (no GPU adapter for `wgpu`).
+    pub fn new(config: PipelineConfig) -> splat_core::Result<Self> {
+        Ok(Self::with_rasterizer(config, config.backend.open()?))
+    }
+
+    /// A pipeline with no frame yet, rendering with `raster` (any [`Rasterizer`]; the
+    /// config's `backend` is then only a label).
+    pub fn with_rasterizer(config: PipelineConfig, raster: Box<dyn Rasterizer>) -> Self {
         Self {
+            raster,
             tracker: Tracker::new(config.tracking),
             config,
             finished_maps: Vec::new(),
@@ -93,9 +104,12 @@ impl Pipeline {
             Some(prev) => {
                 let mut both = prev.cloud.clone();
                 both.append(&map.cloud).expect("SH degree 0");
-                self.tracker.track(&both, &frame, fallback)?
+                self.tracker
+                    .track(self.raster.as_mut(), &both, &frame, fallback)?
             }
-            None => self.tracker.track(&map.cloud, &frame, fallback)?,
+            None => self
+                .tracker
+                .track(self.raster.as_mut(), &map.cloud, &frame, fallback)?,
         };
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
         self.trajectory.push(timestamp, track.pose);
@@ -113,7 +127,7 @@ impl Pipeline {
             let next = LocalMap::new(map.id + 1, frame, track.pose, &cfg.mapping);
             self.finished_maps.push(std::mem::replace(map, next));
             self.map_starts.push(self.trajectory.len() - 1);
-            let loss = map.optimize(&cfg.mapping)?;
+            let loss = map.optimize(self.raster.as_mut(), &cfg.mapping)?;
             self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
             return Ok(FrameReport {
                 pose: track.pose,
@@ -133,10 +147,10 @@ impl Pipeline {
             if map.needs_new_map(&track.pose, &cfg.mapping) {
                 self.split(frame, track.pose)?;
             } else {
-                map.add_keyframe(frame, track.pose, &cfg.mapping)?;
+                map.add_keyframe(self.raster.as_mut(), frame, track.pose, &cfg.mapping)?;
             }
             let map = self.map.as_mut().expect("split keeps an active map");
-            mapping_loss = Some(map.optimize(&cfg.mapping)?);
+            mapping_loss = Some(map.optimize(self.raster.as_mut(), &cfg.mapping)?);
             self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
         }
         Ok(FrameReport {
@@ -163,6 +177,7 @@ impl Pipeline {
         let n = self.finished_maps.len() - 1;
         if n > 0 {
             let delta = align_neighbours(
+                self.raster.as_mut(),
                 &self.finished_maps[n - 1],
                 &self.finished_maps[n],
                 &cfg.align,
@@ -202,7 +217,14 @@ impl Pipeline {
             return Ok(());
         };
         let m = &self.config.mapping;
-        let Some(lc) = detect_loop(&self.finished_maps, newest, &m.loop_closure, &m.align)? else {
+        let Some(lc) = detect_loop(
+            self.raster.as_mut(),
+            &self.finished_maps,
+            newest,
+            &m.loop_closure,
+            &m.align,
+        )?
+        else {
             return Ok(());
         };
         for (i, c) in lc.corrections.iter().enumerate() {
@@ -210,6 +232,11 @@ impl Pipeline {
         }
         self.loops.push(lc);
         Ok(())
+    }
+
+    /// The rasterizer's name (`"cpu"`, `"wgpu"`, or a custom one's).
+    pub fn backend_name(&self) -> &'static str {
+        self.raster.name()
     }
 
     /// Loops closed so far, in order.
@@ -233,7 +260,7 @@ impl Pipeline {
         let id = self.map.as_ref().map_or(0, |m| m.id);
         let timestamp = frame.timestamp_s;
         let mut map = LocalMap::new(id, frame, pose, &cfg.mapping);
-        let loss = map.optimize(&cfg.mapping)?;
+        let loss = map.optimize(self.raster.as_mut(), &cfg.mapping)?;
         self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
         self.map = Some(map);
         self.tracker.accept(pose);

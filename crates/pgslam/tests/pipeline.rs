@@ -24,7 +24,7 @@ fn evo_ate() -> AteOptions {
 #[test]
 fn the_demo_is_tracked_to_centimetres() {
     let demo = Demo::new(45);
-    let mut p = Pipeline::new(PipelineConfig::default());
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for i in 0..demo.len() {
         let r = p.process(demo.frame(i).unwrap()).unwrap();
         assert!(r.tracked, "frame {i} lost");
@@ -62,7 +62,7 @@ fn tracks_the_first_60_real_tum_frames() {
     let root = PathBuf::from(std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA"))
         .join("tum/rgbd_dataset_freiburg1_rpy_head240");
     let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
-    let mut p = Pipeline::new(PipelineConfig::default());
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for f in seq.frames().take(60) {
         p.process(f.unwrap()).unwrap();
     }
@@ -90,7 +90,7 @@ fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
     let mut cfg = PipelineConfig::default();
     cfg.mapping.split_local_maps = true;
     cfg.mapping.new_map_translation_m = 0.1;
-    let mut p = Pipeline::new(cfg);
+    let mut p = Pipeline::new(cfg).unwrap();
     for i in 0..demo.len() {
         p.process(demo.frame(i).unwrap()).unwrap();
     }
@@ -131,7 +131,7 @@ fn revisiting_an_old_local_map_closes_a_loop() {
         cfg.mapping.split_local_maps = true;
         cfg.mapping.new_map_translation_m = 0.15;
         cfg.mapping.loop_closure.enabled = loop_closure;
-        let mut p = Pipeline::new(cfg);
+        let mut p = Pipeline::new(cfg).unwrap();
         for i in 0..demo.len() {
             p.process(demo.frame(i).unwrap()).unwrap();
         }
@@ -163,7 +163,7 @@ fn revisiting_an_old_local_map_closes_a_loop() {
 #[test]
 fn frames_without_depth_do_not_break_the_pipeline() {
     let demo = Demo::new(20);
-    let mut p = Pipeline::new(PipelineConfig::default());
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for i in 0..demo.len() {
         let mut f = demo.frame(i).unwrap();
         if i < 3 {
@@ -183,7 +183,7 @@ fn frames_without_depth_do_not_break_the_pipeline() {
 #[test]
 fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
     let demo = Demo::new(45);
-    let mut p = Pipeline::new(PipelineConfig::default());
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut rng = fastrand::Rng::with_seed(1);
     let mut failed = 0;
     let mut lost = Vec::new();
@@ -241,7 +241,8 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     let mut p = Pipeline::new(PipelineConfig {
         resolution: pgslam::Resolution::Full,
         ..PipelineConfig::default()
-    });
+    })
+    .unwrap();
     for f in seq.frames() {
         p.process(f.unwrap()).unwrap();
     }

@@ -4,7 +4,7 @@
 
 use splat_core::loss::{AppearanceWeights, appearance};
 use splat_core::optim::{AdamConfig, AdamState};
-use splat_core::{Camera, Frame, GaussianCloud, Pose, RenderOptions, Twist, render};
+use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions, Twist};
 
 /// Adam pose-optimisation options.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -43,6 +43,7 @@ impl Default for AdamPoseConfig {
 /// # Errors
 /// A render error.
 pub fn adam_localize(
+    raster: &mut dyn Rasterizer,
     cloud: &GaussianCloud,
     frame: &Frame,
     init: Pose,
@@ -62,7 +63,7 @@ pub fn adam_localize(
             intrinsics: frame.intrinsics,
             camera_from_world,
         };
-        let out = render(cloud, &cam, &RenderOptions::default())?;
+        let out = raster.render(cloud, &cam, &RenderOptions::default())?;
         let weights = AppearanceWeights {
             lambda_p: cfg.lambda_p,
             lambda_d: cfg.lambda_d,
@@ -70,7 +71,7 @@ pub fn adam_localize(
         };
         let l = appearance(&out.color, &out.depth, &frame.rgb, &frame.depth, weights)?;
         loss = l.value;
-        let g = out.backward(cloud, &l.grads())?;
+        let g = raster.backward(&out, cloud, &l.grads())?;
         // Adam on a twist that is reset to zero after every step: the gradient is exact for
         // the left perturbation at the current pose, and the moments carry over.
         let grad = g.pose.to_array().map(|v| v as f32);

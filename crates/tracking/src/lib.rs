@@ -21,7 +21,7 @@ mod adam_pose;
 mod align;
 pub mod pyramid;
 
-use splat_core::{Camera, Frame, GaussianCloud, Pose, RenderOptions, render};
+use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
 
 pub use adam_pose::{AdamPoseConfig, adam_localize};
 pub use align::{
@@ -130,6 +130,7 @@ impl Tracker {
     /// A render error (invalid camera or cloud).
     pub fn track(
         &mut self,
+        raster: &mut dyn Rasterizer,
         cloud: &GaussianCloud,
         frame: &Frame,
         fallback: Pose,
@@ -144,6 +145,7 @@ impl Tracker {
             levels,
         );
         let model = model_pyramid(
+            raster,
             cloud,
             &Camera::from_world_pose(frame.intrinsics, predicted),
             cfg.min_model_alpha,
@@ -179,12 +181,13 @@ impl Tracker {
 /// # Errors
 /// A render error.
 pub fn model_pyramid(
+    raster: &mut dyn Rasterizer,
     cloud: &GaussianCloud,
     camera: &Camera,
     min_alpha: f32,
     levels: usize,
 ) -> splat_core::Result<Vec<pyramid::Level>> {
-    let out = render(cloud, camera, &RenderOptions::default())?;
+    let out = raster.render(cloud, camera, &RenderOptions::default())?;
     // Intensity where the map is empty is meaningless; depth there is 0, which excludes it.
     let depth = out.normalized_depth(min_alpha);
     let intensity = pyramid::luminance(&out.color);

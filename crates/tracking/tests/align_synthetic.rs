@@ -4,7 +4,8 @@
 
 use glam::{DQuat, DVec3, Quat, Vec3};
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions, Twist, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
+    Twist, render,
 };
 use tracking::{Tracker, TrackingConfig};
 
@@ -53,7 +54,9 @@ fn recovers_a_perturbed_pose() {
     let frame = observe(&cloud, k, truth);
     let start = truth.perturbed(Twist::from_array([0.02, -0.015, 0.03, 0.01, -0.015, 0.008]));
     let mut tracker = Tracker::new(TrackingConfig::default());
-    let r = tracker.track(&cloud, &frame, start).unwrap();
+    let r = tracker
+        .track(&mut CpuRasterizer, &cloud, &frame, start)
+        .unwrap();
     assert!(r.ok, "{:?}", r.alignment);
     let err = r.pose.inverse() * truth;
     let (t_err, r_err) = (err.translation.length(), err.angle_rad().to_degrees());
@@ -91,7 +94,8 @@ fn adam_through_the_renderer_reduces_the_pose_error() {
         iterations: 80,
         ..tracking::AdamPoseConfig::default()
     };
-    let (pose, _) = tracking::adam_localize(&cloud, &frame, start, &cfg).unwrap();
+    let (pose, _) =
+        tracking::adam_localize(&mut CpuRasterizer, &cloud, &frame, start, &cfg).unwrap();
     let before = (start.inverse() * truth).translation.length();
     let after = (pose.inverse() * truth).translation.length();
     assert!(after < 0.5 * before, "translation error {before} → {after}");
