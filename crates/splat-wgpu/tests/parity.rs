@@ -541,9 +541,17 @@ fn backward_parity(options: GpuOptions, what: &str) {
                 ..base
             },
         ),
+        ("huge", base),
     ];
     for (i, (case, opts)) in cases.iter().enumerate() {
-        let mut cloud = scene(2500, 20 + i as u64);
+        let mut cloud = if *case == "huge" {
+            // Few Gaussians, each covering most of the image.
+            let mut c = scene(300, 20 + i as u64);
+            c.log_scales.iter_mut().for_each(|s| *s += Vec3::splat(2.5));
+            c
+        } else {
+            scene(2500, 20 + i as u64)
+        };
         // The scene's huge and tiny Gaussians are isotropic, whose rotation gradient is zero
         // up to rounding noise on either side; stretch them so every rotation gradient means
         // something.
