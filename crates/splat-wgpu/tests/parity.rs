@@ -385,7 +385,8 @@ fn launches_wider_than_one_dispatch_dimension_are_split_into_rows() {
         &gpu.backward(&g, &cloud, &grads.view()).unwrap(),
         &skip,
     );
-    assert!(report < 1e-3, "split dispatch gradients: {report:e}");
+    // Measured: 3.5e-5 (means), the same rounding-level agreement as without the split.
+    assert!(report < 1e-4, "split dispatch gradients: {report:e}");
 }
 
 /// Seeded dL/d colour, depth and alpha images.
