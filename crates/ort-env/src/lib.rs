@@ -34,19 +34,44 @@ impl Error {
     }
 }
 
-/// The runtime library named by `ORT_DYLIB_PATH`.
+/// The ONNX Runtime version pgslam is built and tested against.
+pub const RUNTIME_VERSION: &str = "1.31.1";
+
+/// Where `cargo xtask setup` installs the runtime: `$XDG_CACHE_HOME/pgslam/` or
+/// `~/.cache/pgslam/`, then `onnxruntime-<version>/libonnxruntime.so.<version>`; `None`
+/// without a home folder.
+pub fn setup_location() -> Option<PathBuf> {
+    let cache = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+    Some(
+        cache
+            .join("pgslam")
+            .join(format!("onnxruntime-{RUNTIME_VERSION}"))
+            .join(format!("libonnxruntime.so.{RUNTIME_VERSION}")),
+    )
+}
+
+/// The runtime library: the one `ORT_DYLIB_PATH` names, else the one `cargo xtask setup`
+/// installed ([`setup_location`]).
 ///
 /// # Errors
-/// When the variable is unset.
+/// When the variable is unset and setup has not installed one.
 pub fn runtime_from_env() -> Result<PathBuf, Error> {
-    std::env::var_os(ORT_DYLIB_ENV)
-        .map(PathBuf::from)
-        .ok_or_else(|| {
-            Error::new(
-                Path::new(ORT_DYLIB_ENV),
-                "is not set: point it at libonnxruntime (absolute path)",
-            )
-        })
+    if let Some(p) = std::env::var_os(ORT_DYLIB_ENV) {
+        return Ok(PathBuf::from(p));
+    }
+    match setup_location() {
+        Some(p) if p.is_file() => Ok(p),
+        other => Err(Error::new(
+            Path::new(ORT_DYLIB_ENV),
+            format!(
+                "is not set and no runtime is installed at {}: run `cargo xtask setup`, or \
+                 point {ORT_DYLIB_ENV} at libonnxruntime {RUNTIME_VERSION} (absolute path)",
+                other.map_or_else(|| "~/.cache/pgslam".into(), |p| p.display().to_string())
+            ),
+        )),
+    }
 }
 
 /// The process's one ONNX Runtime environment, created from the first runtime library asked

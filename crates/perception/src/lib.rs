@@ -1,5 +1,48 @@
-//! Person masks, body landmarks and rigid-item motion segmentation for pgslam.
+//! What moves in a frame, for PG-SLAM's foreground mapping (§IV): person instances with body
+//! landmarks, rigid items from motion, or masks computed offline — with stable ids over time.
 //!
-//! Status: not built yet (issue: perception). Scope: instance masks of people (MediaPipe selfie
-//! segmentation refined with depth), BlazePose body landmarks, motion segmentation of rigid items from
-//! flow disagreement, precomputed instance masks from disk, and instance association over time.
+//! # Sources of instances
+//! - [`PersonDetector`]: MediaPipe selfie segmentation (person probability, letterboxed),
+//!   split into depth-connected components, each verified and posed by BlazePose landmarks on
+//!   its box ([`landmarks`]: 2D landmarks, visibility, 3D world landmarks in metres, the root
+//!   position of the paper's real-scale rule). Both networks are Apache-2.0 MediaPipe models
+//!   converted to ONNX (`models/mediapipe/`, reproducibly by `convert.py`), run by ONNX
+//!   Runtime through `ort-env`.
+//! - [`motion`]: items without any network — pixels whose optical flow disagrees with the
+//!   flow the camera motion induces at their depth, grouped by depth-connected components,
+//!   plus items already tracked.
+//! - [`PrecomputedMasks`]: instance-id PNGs and a class map from any offline segmenter.
+//!
+//! [`InstanceTracker`] associates instances over time (mask IoU after carrying the previous
+//! masks along the flow) with births and deaths.
+//!
+//! ```no_run
+//! # fn f(rgb: &splat_core::RgbImage, depth: &splat_core::DepthImage) -> perception::Result<()> {
+//! let detector = perception::PersonDetector::load_default(Default::default())?;
+//! for p in detector.detect(rgb, Some(depth))?.persons {
+//!     println!("person of {} px, root at {:?}", p.instance.area(), p.landmarks.root_2d());
+//! }
+//! # Ok(()) }
+//! ```
+
+mod associate;
+pub mod components;
+mod crop;
+mod error;
+mod instance;
+pub mod landmarks;
+mod models;
+pub mod motion;
+mod network;
+mod persons;
+mod precomputed;
+mod segment;
+
+pub use associate::{InstanceTracker, Track, TrackEvents, TrackerConfig, warp_mask};
+pub use error::{Error, Result};
+pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou};
+pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
+pub use models::{MODELS_ENV, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
+pub use persons::{Detection, Person, PersonConfig, PersonDetector};
+pub use precomputed::PrecomputedMasks;
+pub use segment::PersonSegmenter;
