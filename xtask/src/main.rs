@@ -3,7 +3,9 @@
 mod ate;
 mod download;
 mod eval;
+mod models;
 mod rpe;
+mod setup;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +25,10 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Download and extract benchmark sequences (TUM, Bonn, NeuMan).
     Download(download::DownloadArgs),
+    /// Check the committed MediaPipe ONNX models (or rerun their conversion with --convert).
+    Models(models::ModelsArgs),
+    /// Prepare a fresh machine: ONNX Runtime into the cache, models checked.
+    Setup(setup::SetupArgs),
     /// Relative pose error of EST against GT (TUM files), as evo_rpe.
     Rpe(rpe::RpeArgs),
     /// Write a synthetic dynamic RGB-D sequence with full ground truth (camera, items, humans,
@@ -37,5 +43,7 @@ fn main() -> anyhow::Result<()> {
         Command::Download(args) => download::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Synth(args) => synth::run(&args),
+        Command::Models(args) => models::run(&args),
+        Command::Setup(args) => setup::run(&args),
     }
 }

@@ -219,7 +219,10 @@ mod tests {
         // The square moves 6 px right, too far for IoU without the flow (2/14 overlap)…
         let flow = flow::FlowField::from_uv(64, 48, vec![[6.0, 0.0]; 64 * 48]).unwrap();
         let second = t
-            .update(&[item(square(8, 2, 8)), item(square(40, 30, 6))], Some(&flow))
+            .update(
+                &[item(square(8, 2, 8)), item(square(40, 30, 6))],
+                Some(&flow),
+            )
             .unwrap();
         // … but carried along the flow it matches; the second square is new.
         assert_eq!(second.ids, vec![0, 1]);

@@ -72,10 +72,20 @@ impl Crop {
 
     /// A network's n×n map (row-major) sampled back at every pixel centre of a
     /// `width`×`height` image; pixels outside the window get `outside`.
-    pub fn map_back(&self, map: &[f32], n: usize, width: u32, height: u32, outside: f32) -> Image<f32> {
+    pub fn map_back(
+        &self,
+        map: &[f32],
+        n: usize,
+        width: u32,
+        height: u32,
+        outside: f32,
+    ) -> Image<f32> {
         let data = (0..width as usize * height as usize)
             .map(|i| {
-                let (x, y) = ((i % width as usize) as f32 + 0.5, (i / width as usize) as f32 + 0.5);
+                let (x, y) = (
+                    (i % width as usize) as f32 + 0.5,
+                    (i / width as usize) as f32 + 0.5,
+                );
                 let (u, v) = self.to_network(n, x, y);
                 if u < 0.0 || v < 0.0 || u > n as f32 || v > n as f32 {
                     return outside;
@@ -111,7 +121,12 @@ fn bilinear_rgb(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
             *img.get(xx as u32, yy as u32)
         }
     };
-    let (a, b, c, d) = (at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1));
+    let (a, b, c, d) = (
+        at(x0, y0),
+        at(x0 + 1, y0),
+        at(x0, y0 + 1),
+        at(x0 + 1, y0 + 1),
+    );
     std::array::from_fn(|k| {
         (1.0 - fy) * ((1.0 - fx) * a[k] + fx * b[k]) + fy * ((1.0 - fx) * c[k] + fx * d[k])
     })

@@ -74,7 +74,12 @@ impl BodyLandmarks {
         for [x, y] in pts {
             (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
         }
-        Some([clamp(x0, width), clamp(y0, height), clamp(x1, width), clamp(y1, height)])
+        Some([
+            clamp(x0, width),
+            clamp(y0, height),
+            clamp(x1, width),
+            clamp(y1, height),
+        ])
     }
 }
 
@@ -95,7 +100,11 @@ impl PoseLandmarker {
     /// A missing or off-contract model, or a runtime that does not load.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
         Ok(Self {
-            net: Network::load(model, runtime, &["landmarks", "presence", "world_landmarks"])?,
+            net: Network::load(
+                model,
+                runtime,
+                &["landmarks", "presence", "world_landmarks"],
+            )?,
         })
     }
 

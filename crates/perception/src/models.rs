@@ -17,7 +17,12 @@ pub const POSE_LANDMARK: &str = "pose_landmark_full.onnx";
 /// `models/mediapipe` (known at build time).
 pub fn models_dir() -> PathBuf {
     std::env::var_os(MODELS_ENV).map_or_else(
-        || PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/mediapipe")),
+        || {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/mediapipe"
+            ))
+        },
         PathBuf::from,
     )
 }

@@ -83,7 +83,9 @@ pub fn moving_pixels(
         check_size("exclusion mask", m.size(), k)?;
     }
     if !other_from_this.is_finite() {
-        return Err(Error::Input("the relative camera pose is not finite".into()));
+        return Err(Error::Input(
+            "the relative camera pose is not finite".into(),
+        ));
     }
     let induced = induced_flow(depth, k, other_from_this)?;
     let data = induced

@@ -128,7 +128,9 @@ impl PersonDetector {
                 .iter()
                 .zip(probability.as_slice())
                 .filter(|(m, _)| **m)
-                .fold((0.0f64, 0usize), |(s, n), (_, p)| (s + f64::from(*p), n + 1));
+                .fold((0.0f64, 0usize), |(s, n), (_, p)| {
+                    (s + f64::from(*p), n + 1)
+                });
             let instance = Instance {
                 class: Class::Person,
                 mask,

@@ -6,6 +6,8 @@
 //! DIR/classes.json        {"0": "background", "1": "person", "2": "item", "7": "chair", …}
 //! DIR/<timestamp>.png     8- or 16-bit grey, one instance id per pixel (0 = none)
 //! ```
+//! `classes.json` may also sit one level up (a sequence root with its `masks/` folder, as
+//! `cargo xtask synth` writes).
 //! `"background"` ids are not instances, `"person"` ids are [`Class::Person`], every other name
 //! is a rigid [`Class::Item`]. A mask is found by the frame's timestamp: the file whose stem
 //! (seconds) is nearest, within a tolerance.
@@ -37,16 +39,20 @@ impl PrecomputedMasks {
     /// A missing folder or class map, a class map that is not `{"id": "name"}` with 16-bit
     /// ids, or a PNG whose name is not a timestamp.
     pub fn open(dir: &Path) -> Result<Self> {
-        let class_file = dir.join("classes.json");
+        let here = dir.join("classes.json");
+        let class_file = match dir.parent().map(|p| p.join("classes.json")) {
+            Some(up) if !here.is_file() && up.is_file() => up,
+            _ => here,
+        };
         let text = std::fs::read_to_string(&class_file).map_err(|e| file_error(&class_file, e))?;
         let raw: BTreeMap<String, String> = serde_json::from_str(&text).map_err(|e| {
             file_error(&class_file, format!("not a {{\"id\": \"class\"}} map: {e}"))
         })?;
         let (mut classes, mut background) = (BTreeMap::new(), BTreeSet::new());
         for (id, name) in raw {
-            let id: u16 = id
-                .parse()
-                .map_err(|_| file_error(&class_file, format!("id '{id}' is not a 16-bit integer")))?;
+            let id: u16 = id.parse().map_err(|_| {
+                file_error(&class_file, format!("id '{id}' is not a 16-bit integer"))
+            })?;
             match name.as_str() {
                 "background" => {
                     background.insert(id);
@@ -103,7 +109,11 @@ impl PrecomputedMasks {
             .into_iter()
             .flatten()
             .filter_map(|k| self.frames.get(k))
-            .min_by(|a, b| (a.0 - timestamp_s).abs().total_cmp(&(b.0 - timestamp_s).abs()))
+            .min_by(|a, b| {
+                (a.0 - timestamp_s)
+                    .abs()
+                    .total_cmp(&(b.0 - timestamp_s).abs())
+            })
             .filter(|(t, _)| (t - timestamp_s).abs() <= max_difference_s)
             .ok_or_else(|| {
                 file_error(
@@ -135,7 +145,10 @@ impl PrecomputedMasks {
                 None => {
                     return Err(file_error(
                         &path,
-                        format!("instance id {id} is not in {}", self.dir.join("classes.json").display()),
+                        format!(
+                            "instance id {id} is not in {}",
+                            self.dir.join("classes.json").display()
+                        ),
                     ));
                 }
             };
@@ -151,7 +164,6 @@ impl PrecomputedMasks {
         }
         Ok(out)
     }
-
 }
 
 /// An 8- or 16-bit grey PNG as instance ids.
@@ -164,7 +176,10 @@ fn read_ids(path: &Path) -> Result<Image<u16>> {
         other => {
             return Err(file_error(
                 path,
-                format!("instance masks must be 8- or 16-bit grey, not {:?}", other.color()),
+                format!(
+                    "instance masks must be 8- or 16-bit grey, not {:?}",
+                    other.color()
+                ),
             ));
         }
     };

@@ -6,9 +6,9 @@ use std::path::Path;
 
 use splat_core::{Image, RgbImage};
 
+use crate::Result;
 use crate::crop::Crop;
 use crate::network::{INPUT, Network};
-use crate::Result;
 
 /// The selfie segmentation network.
 pub struct PersonSegmenter {

@@ -1,0 +1,104 @@
+//! Person instance masks of one image, for outside checks:
+//!
+//! ```text
+//! cargo run --release -p perception --example segment -- RGB.png [--depth D.png] [--depth-scale 5000] --out MASK.png
+//! ```
+//! MASK.png holds one id per pixel (0 = none, 1… = persons, largest first; 8-bit, or 16-bit
+//! beyond 255 persons). One line per person goes to stdout, and the timing to stderr. Depth is a
+//! 16-bit PNG in units of 1/`--depth-scale` m (TUM: 5000), 0 = invalid.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use perception::{PersonConfig, PersonDetector, id_image};
+use splat_core::{DepthImage, Image};
+
+fn depth_png(path: &Path, scale: f32) -> Result<DepthImage, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let image::DynamicImage::ImageLuma16(g) = img else {
+        return Err(format!(
+            "{}: depth must be a 16-bit grey PNG",
+            path.display()
+        ));
+    };
+    let (w, h) = g.dimensions();
+    let data = g
+        .into_raw()
+        .into_iter()
+        .map(|v| f32::from(v) / scale)
+        .collect();
+    Image::from_vec(w, h, data).map_err(|e| e.to_string())
+}
+
+fn run() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut rgb_path = None;
+    let (mut depth, mut scale, mut out) = (None, 5000.0f32, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut value = |flag: &str| it.next().cloned().ok_or(format!("{flag} needs a value"));
+        match a.as_str() {
+            "--depth" => depth = Some(PathBuf::from(value("--depth")?)),
+            "--depth-scale" => {
+                scale = value("--depth-scale")?
+                    .parse()
+                    .map_err(|_| "--depth-scale: not a number".to_string())?
+            }
+            "--out" => out = Some(PathBuf::from(value("--out")?)),
+            s if s.starts_with("--") => return Err(format!("unknown option {s}")),
+            s => rgb_path = Some(PathBuf::from(s)),
+        }
+    }
+    let usage = "usage: segment RGB.png [--depth D.png] [--depth-scale S] --out MASK.png";
+    let (rgb_path, out) = (rgb_path.ok_or(usage)?, out.ok_or(usage)?);
+    if !(scale > 0.0) {
+        return Err("--depth-scale must be positive".into());
+    }
+    let rgb = flow::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
+    let depth = depth.map(|p| depth_png(&p, scale)).transpose()?;
+    let detector =
+        PersonDetector::load_default(PersonConfig::default()).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let det = detector
+        .detect(&rgb, depth.as_ref())
+        .map_err(|e| e.to_string())?;
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    let instances: Vec<_> = det.persons.iter().map(|p| p.instance.clone()).collect();
+    let ids = id_image(&instances, rgb.width(), rgb.height()).map_err(|e| e.to_string())?;
+    let (w, h) = ids.size();
+    let saved = if instances.len() <= 255 {
+        let v: Vec<u8> = ids.as_slice().iter().map(|&i| i as u8).collect();
+        image::GrayImage::from_raw(w, h, v).map(|g| g.save(&out))
+    } else {
+        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, ids.into_vec())
+            .map(|g| g.save(&out))
+    };
+    saved
+        .ok_or("mask buffer size")?
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    for (k, p) in det.persons.iter().enumerate() {
+        println!(
+            "person {}: {} px, box {:?}, selfie probability {:.3}, pose presence {:.3}, root {:?}",
+            k + 1,
+            p.instance.area(),
+            p.instance.bbox(),
+            p.instance.score,
+            p.landmarks.pose_presence,
+            p.landmarks.root_2d()
+        );
+    }
+    eprintln!(
+        "{} persons ({} candidates rejected by BlazePose) in {ms:.1} ms → {}",
+        det.persons.len(),
+        det.rejected.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("{e}");
+        std::process::exit(2);
+    }
+}
