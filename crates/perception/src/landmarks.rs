@@ -12,7 +12,7 @@ use crate::network::{INPUT, Network};
 use crate::{BBox, Result};
 use splat_core::RgbImage;
 
-/// Landmarks per pose (33 body + 6 auxiliary).
+/// Landmarks per pose (33 body + 6 auxiliary; see [`ALIGNMENT`]).
 pub const LANDMARKS: usize = 39;
 /// Indices of the left and right hip among the body landmarks.
 pub const HIPS: [usize; 2] = [23, 24];
@@ -159,8 +159,24 @@ pub fn crop_for_box(bbox: BBox) -> CropWindow {
     }
 }
 
-/// The crop for the next frame from this frame's landmarks: around the body landmarks that
-/// are present, `None` when too few are.
+/// Auxiliary landmarks MediaPipe derives its next region of interest from: the body centre
+/// and a point beyond the head, half the body's extent away.
+pub const ALIGNMENT: [usize; 2] = [33, 34];
+
+/// The crop for the next frame from this frame's landmarks, as MediaPipe tracks a pose:
+/// centred on the body-centre landmark, with side 1.25 × twice its distance to the alignment
+/// point (upright here: the crop is not rotated). Falls back to the box around the present
+/// body landmarks; `None` when neither is available.
 pub fn crop_for_landmarks(lm: &BodyLandmarks, width: u32, height: u32) -> Option<CropWindow> {
+    let [c, a] = ALIGNMENT;
+    let reach = (lm.image[a][0] - lm.image[c][0]).hypot(lm.image[a][1] - lm.image[c][1]);
+    if lm.presence[c] >= 0.5 && reach > 1.0 {
+        // Back to continuous coordinates (landmarks are at pixel centres).
+        return Some(CropWindow {
+            cx: lm.image[c][0] + 0.5,
+            cy: lm.image[c][1] + 0.5,
+            side: CROP_SCALE * 2.0 * reach,
+        });
+    }
     lm.bbox(width, height, 0.5).map(crop_for_box)
 }

@@ -43,6 +43,6 @@ pub use error::{Error, Result};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
 pub use models::{MODELS_ENV, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
-pub use persons::{Detection, Person, PersonConfig, PersonDetector};
+pub use persons::{Detection, Person, PersonConfig, PersonDetector, Rejection};
 pub use precomputed::PrecomputedMasks;
 pub use segment::PersonSegmenter;

@@ -1,0 +1,226 @@
+//! The real MediaPipe networks (committed ONNX files) through ONNX Runtime: quiet on real TUM
+//! frames without people, masks and root positions against synthetic ground truth. `#[ignore]`d
+//! unless run with a runtime (`ORT_DYLIB_PATH` or `cargo xtask setup`); `.ci/run` runs them.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use eval::datasets::{OpenOptions, Sequence};
+use eval::synthetic::{Preset, SynthConfig, write_sequence};
+use perception::landmarks::crop_for_landmarks;
+use perception::{PersonConfig, PersonDetector, PrecomputedMasks, iou};
+use splat_core::{Image, Mask};
+
+fn detector() -> PersonDetector {
+    PersonDetector::load_default(PersonConfig::default()).unwrap()
+}
+
+fn union(masks: impl Iterator<Item = Mask>, w: u32, h: u32) -> Mask {
+    let mut u = Image::new(w, h, false);
+    for m in masks {
+        for (a, b) in u.as_mut_slice().iter_mut().zip(m.as_slice()) {
+            *a |= *b;
+        }
+    }
+    u
+}
+
+fn synthetic(preset: Preset, frames: usize, name: &str) -> (PathBuf, Sequence) {
+    let dir = std::env::temp_dir().join(format!("perception-net-{name}-{}", std::process::id()));
+    let cfg = SynthConfig {
+        preset,
+        frames,
+        ..SynthConfig::default()
+    };
+    write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    (dir, seq)
+}
+
+#[test]
+fn a_missing_model_is_an_error_naming_the_file() {
+    let dir = std::env::temp_dir().join("perception-no-models-here");
+    let e = PersonDetector::load(
+        &dir,
+        &dir.join("libonnxruntime.so"),
+        PersonConfig::default(),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        e.contains("selfie_segmentation.onnx") && e.contains("not found"),
+        "{e}"
+    );
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
+fn the_person_detector_stays_quiet_on_real_frames_without_people() {
+    let data = std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA");
+    let seq = Sequence::open(
+        &PathBuf::from(data).join("tum/rgbd_dataset_freiburg1_rpy_head240"),
+        &OpenOptions::default(),
+    )
+    .unwrap();
+    let det = detector();
+    let (mut raw, mut accepted, mut frames_with_fp, mut n, mut ms) = (0.0, 0.0, 0, 0, 0.0);
+    for i in (0..seq.len()).step_by(6) {
+        let f = seq.frame(i).unwrap();
+        let t = Instant::now();
+        let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+        ms += t.elapsed().as_secs_f64() * 1e3;
+        let px = f64::from(f.rgb.width() * f.rgb.height());
+        raw += d
+            .probability
+            .as_slice()
+            .iter()
+            .filter(|p| **p >= 0.5)
+            .count() as f64
+            / px;
+        let area: usize = d.persons.iter().map(|p| p.instance.area()).sum();
+        accepted += area as f64 / px;
+        frames_with_fp += usize::from(area > 0);
+        n += 1;
+    }
+    let (raw, accepted) = (raw / n as f64, accepted / n as f64);
+    eprintln!(
+        "fr1_rpy, {n} frames: selfie probability ≥ 0.5 on {:.2} % of pixels; after depth \
+         components and BlazePose verification {:.3} % ({frames_with_fp} frames with a false \
+         person); {:.0} ms per frame",
+        100.0 * raw,
+        100.0 * accepted,
+        ms / n as f64
+    );
+    // The selfie model alone marks person-like regions in an empty office; the depth-size and
+    // BlazePose checks must remove nearly all of it. Measured: 11.67 % raw, 0.153 % kept
+    // (2 of 40 frames).
+    assert!(accepted < 0.2 * raw, "verification removed too little");
+    assert!(accepted < 0.005, "false-positive area {accepted}");
+    assert!(frames_with_fp * 5 <= n, "{frames_with_fp} of {n} frames");
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup)"]
+fn person_masks_match_the_synthetic_ground_truth() {
+    let det = detector();
+    for (preset, name) in [
+        (Preset::PersonTracking, "person_tracking"),
+        (Preset::Crowd, "crowd"),
+        (Preset::WalkingHuman, "walking_human"),
+    ] {
+        let (dir, seq) = synthetic(preset, 24, name);
+        let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
+        let (mut ious, mut ms) = (Vec::new(), 0.0);
+        for i in (0..seq.len()).step_by(3) {
+            let f = seq.frame(i).unwrap();
+            let (w, h) = f.rgb.size();
+            let truth = union(
+                masks
+                    .instances(f.timestamp_s, 1e-3)
+                    .unwrap()
+                    .into_iter()
+                    .filter(|m| m.class == perception::Class::Person)
+                    .map(|m| m.mask),
+                w,
+                h,
+            );
+            if perception::area(&truth) < 1000 {
+                continue;
+            }
+            let t = Instant::now();
+            let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+            ms += t.elapsed().as_secs_f64() * 1e3;
+            let got = union(d.persons.into_iter().map(|p| p.instance.mask), w, h);
+            ious.push(iou(&got, &truth).unwrap());
+        }
+        let mean = ious.iter().sum::<f64>() / ious.len().max(1) as f64;
+        eprintln!(
+            "{name}: person-mask IoU over {} frames: mean {mean:.3}, per frame {:?}; {:.0} ms per frame",
+            ious.len(),
+            ious.iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>(),
+            ms / ious.len().max(1) as f64
+        );
+        // person_tracking (one person, near) is the case the networks are built for; the others
+        // (small, distant synthetic people) are reported, not bounded. Measured: median 0.92,
+        // one frame of 8 missed (the person's mask merged with a neighbour and BlazePose
+        // rejected the crop).
+        if preset == Preset::PersonTracking {
+            let mut sorted = ious.clone();
+            sorted.sort_by(f64::total_cmp);
+            let missed = ious.iter().filter(|v| **v < 0.5).count();
+            assert!(
+                ious.len() >= 6 && sorted[sorted.len() / 2] > 0.85,
+                "{name}: {ious:?}"
+            );
+            assert!(missed * 4 <= ious.len(), "{name}: {ious:?}");
+        }
+        std::fs::remove_dir_all(dir).ok();
+    }
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup)"]
+fn the_landmark_root_lands_on_the_synthetic_root_joint_and_follows_it() {
+    let det = detector();
+    let (dir, seq) = synthetic(Preset::PersonTracking, 24, "root");
+    let (gt, humans) = (
+        seq.groundtruth.clone().unwrap(),
+        eval::Trajectory::read_tum(&dir.join("humans.txt")).unwrap(),
+    );
+    let k = seq.camera.intrinsics;
+    let (mut from_mask, mut from_previous) = (Vec::new(), Vec::new());
+    let (mut previous, mut lost) = (None, 0);
+    for i in 0..seq.len() {
+        let f = seq.frame(i).unwrap();
+        // The root joint, projected: the 2D point the paper's real-scale rule uses.
+        let root_cam = gt.poses[i]
+            .inverse()
+            .transform_point(humans.poses[i].translation);
+        let truth = k.project(root_cam.as_vec3());
+        let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+        let err = |r: [f32; 2]| (r[0] - truth.x).hypot(r[1] - truth.y);
+        if let Some(p) = d.persons.first() {
+            from_mask.push(err(p.landmarks.root_2d()));
+        }
+        // The crop taken from the previous frame's landmarks instead of this frame's mask;
+        // when that loses the person, the mask's crop starts it again (as a tracker would).
+        let from_mask_crop = d
+            .persons
+            .first()
+            .and_then(|p| crop_for_landmarks(&p.landmarks, k.width, k.height));
+        previous = match previous {
+            Some(crop) => {
+                let lm = det.landmarker().detect(&f.rgb, crop).unwrap();
+                if lm.pose_presence >= 0.5 {
+                    from_previous.push(err(lm.root_2d()));
+                    crop_for_landmarks(&lm, k.width, k.height)
+                } else {
+                    lost += 1;
+                    from_mask_crop
+                }
+            }
+            None => from_mask_crop,
+        };
+    }
+    let median = |v: &mut Vec<f32>| {
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2]
+    };
+    let (n1, n2) = (from_mask.len(), from_previous.len());
+    let (m1, m2) = (median(&mut from_mask), median(&mut from_previous));
+    eprintln!(
+        "person_tracking: root 2D error, crop from the mask: median {m1:.1} px over {n1} frames; \
+         crop from the previous landmarks: median {m2:.1} px over {n2} frames ({lost} lost)"
+    );
+    // The synthetic body's proportions are not a real person's: the BlazePose hip midpoint
+    // and the model's root joint differ by a body-dependent offset. Measured: 11.4 and 11.7 px,
+    // one frame lost (no person found by either crop there).
+    assert!(n1 >= 20 && n2 >= 18 && lost <= 2, "{n1} {n2} {lost}");
+    assert!(m1 < 20.0 && m2 < 20.0, "{m1} {m2}");
+    std::fs::remove_dir_all(dir).ok();
+}
