@@ -17,9 +17,9 @@
 //! masks along the flow) with births and deaths.
 //!
 //! ```no_run
-//! # fn f(rgb: &splat_core::RgbImage, depth: &splat_core::DepthImage) -> perception::Result<()> {
+//! # fn f(frame: &splat_core::Frame) -> perception::Result<()> {
 //! let detector = perception::PersonDetector::load_default(Default::default())?;
-//! for p in detector.detect(rgb, Some(depth))?.persons {
+//! for p in detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?.persons {
 //!     println!("person of {} px, root at {:?}", p.instance.area(), p.landmarks.root_2d());
 //! }
 //! # Ok(()) }
