@@ -41,9 +41,11 @@ pub const RUNTIME_VERSION: &str = "1.31.1";
 /// `~/.cache/pgslam/`, then `onnxruntime-<version>/libonnxruntime.so.<version>`; `None`
 /// without a home folder.
 pub fn setup_location() -> Option<PathBuf> {
-    let cache = std::env::var_os("XDG_CACHE_HOME")
+    // An empty variable counts as unset (the XDG rule), so it never yields a relative path.
+    let set = |v: &str| std::env::var_os(v).filter(|s| !s.is_empty());
+    let cache = set("XDG_CACHE_HOME")
         .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
+        .or_else(|| set("HOME").map(|h| PathBuf::from(h).join(".cache")))?;
     Some(
         cache
             .join("pgslam")
