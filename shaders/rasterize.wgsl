@@ -2,20 +2,10 @@
 // 16×16 tile of the render region, one invocation per pixel, blending the tile's splats front
 // to back (rules in splat.wgsl). Also keeps what the backward pass needs (final T and the
 // index of the last splat blended), the top-K blend weights when asked, and counts fragments.
-// Prepended: splat.wgsl.
-
-struct Params {
-    // region x, y, width, height
-    region: vec4<u32>,
-    // tiles in x, top-K slots (0 = off), 1 when the mask is used, full image width
-    opts: vec4<u32>,
-    // background r, g, b, min_alpha
-    background: vec4<f32>,
-}
+// Prepended: splat.wgsl, tile_pixel.wgsl.
 
 const MAX_TOP_K: u32 = 16u;
 
-@group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> splats: array<Splat>;
 // Splat indices of all tiles, front to back within each tile.
 @group(0) @binding(2) var<storage, read> ids: array<u32>;
@@ -42,19 +32,16 @@ fn main(
     @builtin(local_invocation_id) local: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let rx = tile.x * TILE + local.x;
-    let ry = tile.y * TILE + local.y;
-    let inside = rx < params.region.z && ry < params.region.w;
-    let x = params.region.x + rx;
-    let y = params.region.y + ry;
-    var selected = inside;
-    if (inside && params.opts.z == 1u) {
-        selected = mask[y * params.opts.w + x] != 0u;
+    let tp = tile_pixel(tile, local);
+    let range = tp.range;
+    let pixel = tp.pixel;
+    var selected = tp.inside;
+    if (tp.inside && params.opts.z == 1u) {
+        let y = params.region.y + tp.ry;
+        selected = mask[y * params.opts.w + params.region.x + tp.rx] != 0u;
     }
-    let range = ranges[tile.y * params.opts.x + tile.x];
     let k_slots = params.opts.y;
     let min_alpha = params.background.w;
-    let pixel = vec2<f32>(f32(x), f32(y));
     var top_i: array<u32, MAX_TOP_K>;
     var top_w: array<f32, MAX_TOP_K>;
     for (var k = 0u; k < MAX_TOP_K; k = k + 1u) {
@@ -110,10 +97,10 @@ fn main(
     if (lid == 0u) {
         atomicAdd(&counters[0], atomicLoad(&tile_fragments));
     }
-    if (!inside) {
+    if (!tp.inside) {
         return;
     }
-    let i = ry * params.region.z + rx;
+    let i = tp.index;
     if (selected) {
         color_alpha[i] = vec4<f32>(c + t * params.background.xyz, 1.0 - t);
         depth[i] = d;

@@ -8,21 +8,12 @@
 // tree) and added once per tile to the splat's slots with `accumulate` (appended: native f32
 // atomics or a compare-and-swap loop). The order in which tiles add is not fixed, so sums may
 // differ from run to run in the last bits.
-// Prepended: splat.wgsl. Appended: accumulate_atomic.wgsl or accumulate_cas.wgsl.
-
-struct Params {
-    // region x, y, width, height
-    region: vec4<u32>,
-    // tiles in x, unused ×3
-    opts: vec4<u32>,
-    // background r, g, b, min_alpha
-    background: vec4<f32>,
-}
+// Prepended: splat.wgsl, tile_pixel.wgsl. Appended: accumulate_atomic.wgsl or
+// accumulate_cas.wgsl.
 
 // Screen-space gradients per splat, in slot order.
 const SLOTS: u32 = 10u;
 
-@group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> splats: array<Splat>;
 @group(0) @binding(2) var<storage, read> ids: array<u32>;
 @group(0) @binding(3) var<storage, read> ranges: array<vec2<u32>>;
@@ -44,19 +35,17 @@ fn main(
     @builtin(local_invocation_id) local: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
 ) {
-    let rx = tile.x * TILE + local.x;
-    let ry = tile.y * TILE + local.y;
-    let inside = rx < params.region.z && ry < params.region.w;
-    let pixel = vec2<f32>(f32(params.region.x + rx), f32(params.region.y + ry));
-    let range = ranges[tile.y * params.opts.x + tile.x];
+    let tp = tile_pixel(tile, local);
+    let pixel = tp.pixel;
+    let range = tp.range;
     let bg = params.background.xyz;
     let min_alpha = params.background.w;
     var tn = 1.0;
     var n_last = 0u;
     var v_c = vec4<f32>(0.0);
     var v_d = 0.0;
-    if (inside) {
-        let i = ry * params.region.z + rx;
+    if (tp.inside) {
+        let i = tp.index;
         tn = t_final[i];
         n_last = last[i];
         if (n_last > 0u) {

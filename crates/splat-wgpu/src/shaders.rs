@@ -29,11 +29,12 @@ pub const RADIX_SORT: &str = module!("dispatch.wgsl", "radix_sort.wgsl");
 pub const TILE_RANGES: &str = module!("dispatch.wgsl", "tile_ranges.wgsl");
 
 /// Forward α-blending, one workgroup per 16×16 tile.
-pub const RASTERIZE: &str = module!("splat.wgsl", "rasterize.wgsl");
+pub const RASTERIZE: &str = module!("splat.wgsl", "tile_pixel.wgsl", "rasterize.wgsl");
 
 /// Backward α-blending, accumulating with native f32 atomics.
 pub const RASTERIZE_BACKWARD_ATOMIC: &str = module!(
     "splat.wgsl",
+    "tile_pixel.wgsl",
     "rasterize_backward.wgsl",
     "accumulate_atomic.wgsl"
 );
@@ -41,6 +42,7 @@ pub const RASTERIZE_BACKWARD_ATOMIC: &str = module!(
 /// Backward α-blending, accumulating with a compare-and-swap loop on u32.
 pub const RASTERIZE_BACKWARD_CAS: &str = module!(
     "splat.wgsl",
+    "tile_pixel.wgsl",
     "rasterize_backward.wgsl",
     "accumulate_cas.wgsl"
 );
