@@ -8,28 +8,10 @@
 //! 16-bit PNG in units of 1/`--depth-scale` m (TUM: 5000), 0 = invalid; `--fy` is the focal
 //! length in pixels that sizes candidates in metres (TUM's nominal 525 by default).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use perception::{PersonConfig, PersonDetector, id_image};
-use splat_core::{DepthImage, Image};
-
-fn depth_png(path: &Path, scale: f32) -> Result<DepthImage, String> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let image::DynamicImage::ImageLuma16(g) = img else {
-        return Err(format!(
-            "{}: depth must be a 16-bit grey PNG",
-            path.display()
-        ));
-    };
-    let (w, h) = g.dimensions();
-    let data = g
-        .into_raw()
-        .into_iter()
-        .map(|v| f32::from(v) / scale)
-        .collect();
-    Image::from_vec(w, h, data).map_err(|e| e.to_string())
-}
 
 fn run() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -61,7 +43,9 @@ fn run() -> Result<(), String> {
         return Err("--depth-scale must be positive".into());
     }
     let rgb = flow::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
-    let depth = depth.map(|p| depth_png(&p, scale)).transpose()?;
+    let depth = depth
+        .map(|p| eval::datasets::read_depth(&p, scale).map_err(|e| e.to_string()))
+        .transpose()?;
     let detector =
         PersonDetector::load_default(PersonConfig::default()).map_err(|e| e.to_string())?;
     let (w, h) = rgb.size();

@@ -44,8 +44,19 @@ pub(crate) fn load_rgb(path: &Path, size: (u32, u32)) -> Result<RgbImage> {
     Ok(Image::from_vec(w, h, data).expect("decoded size"))
 }
 
-/// A 16-bit depth PNG in metres (`value / depth_scale`; 0 stays 0 = invalid).
+/// A 16-bit depth PNG of the camera's `size`, in metres (see [`read_depth`]).
 pub(crate) fn load_depth(path: &Path, size: (u32, u32), depth_scale: f32) -> Result<DepthImage> {
+    let depth = read_depth(path, depth_scale)?;
+    check_size(path, depth.size(), size)?;
+    Ok(depth)
+}
+
+/// A 16-bit single-channel depth PNG in metres: `value / depth_scale` (TUM: 5000 per metre),
+/// 0 stays 0 = invalid.
+///
+/// # Errors
+/// An unreadable file, or one that is not 16-bit single-channel, naming the file.
+pub fn read_depth(path: &Path, depth_scale: f32) -> Result<DepthImage> {
     let img = open(path)?;
     let img = match img {
         image::DynamicImage::ImageLuma16(i) => i,
@@ -59,7 +70,6 @@ pub(crate) fn load_depth(path: &Path, size: (u32, u32), depth_scale: f32) -> Res
             ));
         }
     };
-    check_size(path, img.dimensions(), size)?;
     let (w, h) = img.dimensions();
     let data = img
         .pixels()

@@ -32,6 +32,7 @@ use std::sync::OnceLock;
 use splat_core::Frame;
 
 pub use camera::CameraModel;
+pub use images::read_depth;
 pub use tum::{bonn_camera, tum_camera};
 
 use crate::{Association, Error, Result, Trajectory, associate};
