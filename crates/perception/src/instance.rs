@@ -86,6 +86,30 @@ pub fn iou(a: &Mask, b: &Mask) -> Result<f64> {
     })
 }
 
+/// The union of `masks`, each `width`×`height` (all false for none).
+///
+/// # Errors
+/// [`Error::Input`] for a mask of another size.
+pub fn union<'a>(
+    masks: impl IntoIterator<Item = &'a Mask>,
+    width: u32,
+    height: u32,
+) -> Result<Mask> {
+    let mut u = Image::new(width, height, false);
+    for m in masks {
+        if m.size() != (width, height) {
+            return Err(Error::Input(format!(
+                "union of a {:?} mask into {width}×{height}",
+                m.size()
+            )));
+        }
+        for (a, b) in u.as_mut_slice().iter_mut().zip(m.as_slice()) {
+            *a |= *b;
+        }
+    }
+    Ok(u)
+}
+
 /// Instances painted into one id image: pixel = 1 + index of the instance covering it (later
 /// instances win overlaps), 0 = none.
 ///
@@ -113,4 +137,34 @@ pub fn id_image(instances: &[Instance], width: u32, height: u32) -> Result<Image
         }
     }
     Ok(ids)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn union_iou_and_id_image_agree_on_two_squares() {
+        let square = |x0: u32| {
+            let mut m = Image::new(8, 4, false);
+            for y in 0..4 {
+                for x in x0..x0 + 4 {
+                    *m.get_mut(x, y) = true;
+                }
+            }
+            m
+        };
+        let (a, b) = (square(0), square(2));
+        let u = union([&a, &b], 8, 4).unwrap();
+        assert_eq!((area(&u), bbox(&u)), (24, Some([0, 0, 5, 3])));
+        assert!((iou(&a, &b).unwrap() - 8.0 / 24.0).abs() < 1e-12);
+        let inst = |mask| Instance {
+            class: Class::Item,
+            mask,
+            score: 1.0,
+        };
+        let ids = id_image(&[inst(a), inst(b)], 8, 4).unwrap();
+        assert_eq!(&ids.as_slice()[..8], &[1, 1, 2, 2, 2, 2, 0, 0]);
+        assert!(union([&Image::new(2, 2, false)], 8, 4).is_err());
+    }
 }

@@ -40,7 +40,7 @@ mod segment;
 
 pub use associate::{InstanceTracker, Track, TrackEvents, TrackerConfig, warp_mask};
 pub use error::{Error, Result};
-pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou};
+pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
 pub use models::{MODELS_ENV, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
 pub use persons::{Detection, Person, PersonConfig, PersonDetector, Rejection};

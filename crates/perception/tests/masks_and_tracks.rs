@@ -5,21 +5,11 @@
 
 use std::collections::BTreeMap;
 
-use eval::synthetic::{Preset, SynthConfig, write_sequence};
-use perception::{Class, InstanceTracker, PrecomputedMasks, TrackerConfig};
+mod common;
 
-fn crowd(frames: usize, name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("perception-{name}-{}", std::process::id()));
-    let cfg = SynthConfig {
-        preset: Preset::Crowd,
-        frames,
-        width: 320,
-        height: 240,
-        ..SynthConfig::default()
-    };
-    write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
-    dir
-}
+use common::synthetic;
+use eval::synthetic::Preset;
+use perception::{Class, InstanceTracker, PrecomputedMasks, TrackerConfig};
 
 /// The ground-truth ids of a frame's id image.
 fn ids_in(masks: &PrecomputedMasks, t: f64) -> Vec<u16> {
@@ -32,7 +22,7 @@ fn ids_in(masks: &PrecomputedMasks, t: f64) -> Vec<u16> {
 
 #[test]
 fn synthetic_ground_truth_reads_as_precomputed_masks_and_ids_stay_stable() {
-    let dir = crowd(40, "tracks");
+    let (dir, _) = synthetic(Preset::Crowd, 40, (320, 240), "tracks");
     let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
     assert_eq!(masks.len(), 40);
     // classes.json beside masks/: one item and two persons.

@@ -3,39 +3,17 @@
 
 #![allow(clippy::unwrap_used)]
 
-use eval::datasets::{OpenOptions, Sequence};
-use eval::synthetic::{Preset, SynthConfig, write_sequence};
+mod common;
+
+use common::synthetic;
+use eval::synthetic::Preset;
 use perception::motion::{MotionConfig, moving_pixels, segment_items};
-use perception::{PrecomputedMasks, iou};
+use perception::{PrecomputedMasks, iou, union};
 use splat_core::{Image, Mask};
-
-fn sequence(preset: Preset, frames: usize, name: &str) -> (std::path::PathBuf, Sequence) {
-    let dir = std::env::temp_dir().join(format!("perception-{name}-{}", std::process::id()));
-    let cfg = SynthConfig {
-        preset,
-        frames,
-        width: 320,
-        height: 240,
-        ..SynthConfig::default()
-    };
-    write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
-    (dir, seq)
-}
-
-fn union(masks: impl Iterator<Item = Mask>, w: u32, h: u32) -> Mask {
-    let mut u = Image::new(w, h, false);
-    for m in masks {
-        for (a, b) in u.as_mut_slice().iter_mut().zip(m.as_slice()) {
-            *a |= *b;
-        }
-    }
-    u
-}
 
 #[test]
 fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
-    let (dir, seq) = sequence(Preset::MovingBox, 12, "motion");
+    let (dir, seq) = synthetic(Preset::MovingBox, 12, (320, 240), "motion");
     let gt = seq.groundtruth.clone().unwrap();
     let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
     let k = seq.camera.intrinsics;
@@ -48,7 +26,7 @@ fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
         let t = f0.timestamp_s;
         let items = masks.instances(t, 1e-3).unwrap();
         let f1 = seq.frame(i + 1).unwrap();
-        let truth = union(items.into_iter().map(|m| m.mask), k.width, k.height);
+        let truth = union(items.iter().map(|m| &m.mask), k.width, k.height).unwrap();
         // flow/<t>.flo is the exact flow to the next frame; camera t+1 from camera t.
         let exact = flow::flo::read_flo(&dir.join(format!("flow/{t:.6}.flo"))).unwrap();
         let next_from_this = gt.poses[i + 1].inverse() * gt.poses[i];
@@ -80,7 +58,7 @@ fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
         }
         let score = |found: &[perception::Instance]| {
             iou(
-                &union(found.iter().map(|m| m.mask.clone()), k.width, k.height),
+                &union(found.iter().map(|m| &m.mask), k.width, k.height).unwrap(),
                 &truth,
             )
             .unwrap()
@@ -110,7 +88,7 @@ fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
 
 #[test]
 fn a_static_scene_under_camera_motion_has_no_moving_pixels() {
-    let (dir, seq) = sequence(Preset::StaticRoom, 6, "static");
+    let (dir, seq) = synthetic(Preset::StaticRoom, 6, (320, 240), "static");
     let gt = seq.groundtruth.clone().unwrap();
     let k = seq.camera.intrinsics;
     for i in 0..seq.len() - 1 {

@@ -7,36 +7,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod common;
+
+use common::synthetic;
 use eval::datasets::{OpenOptions, Sequence};
-use eval::synthetic::{Preset, SynthConfig, write_sequence};
+use eval::synthetic::Preset;
 use perception::landmarks::crop_for_landmarks;
-use perception::{PersonConfig, PersonDetector, PrecomputedMasks, iou};
-use splat_core::{Image, Mask};
+use perception::{PersonConfig, PersonDetector, PrecomputedMasks, iou, union};
 
 fn detector() -> PersonDetector {
     PersonDetector::load_default(PersonConfig::default()).unwrap()
-}
-
-fn union(masks: impl Iterator<Item = Mask>, w: u32, h: u32) -> Mask {
-    let mut u = Image::new(w, h, false);
-    for m in masks {
-        for (a, b) in u.as_mut_slice().iter_mut().zip(m.as_slice()) {
-            *a |= *b;
-        }
-    }
-    u
-}
-
-fn synthetic(preset: Preset, frames: usize, name: &str) -> (PathBuf, Sequence) {
-    let dir = std::env::temp_dir().join(format!("perception-net-{name}-{}", std::process::id()));
-    let cfg = SynthConfig {
-        preset,
-        frames,
-        ..SynthConfig::default()
-    };
-    write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
-    (dir, seq)
 }
 
 #[test]
@@ -111,29 +91,22 @@ fn person_masks_match_the_synthetic_ground_truth() {
         (Preset::Crowd, "crowd"),
         (Preset::WalkingHuman, "walking_human"),
     ] {
-        let (dir, seq) = synthetic(preset, 24, name);
+        let (dir, seq) = synthetic(preset, 24, (640, 480), name);
         let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
         let (mut ious, mut ms) = (Vec::new(), 0.0);
         for i in (0..seq.len()).step_by(3) {
             let f = seq.frame(i).unwrap();
             let (w, h) = f.rgb.size();
-            let truth = union(
-                masks
-                    .instances(f.timestamp_s, 1e-3)
-                    .unwrap()
-                    .into_iter()
-                    .filter(|m| m.class == perception::Class::Person)
-                    .map(|m| m.mask),
-                w,
-                h,
-            );
+            let gt = masks.instances(f.timestamp_s, 1e-3).unwrap();
+            let persons = gt.iter().filter(|m| m.class == perception::Class::Person);
+            let truth = union(persons.map(|m| &m.mask), w, h).unwrap();
             if perception::area(&truth) < 1000 {
                 continue;
             }
             let t = Instant::now();
             let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
             ms += t.elapsed().as_secs_f64() * 1e3;
-            let got = union(d.persons.into_iter().map(|p| p.instance.mask), w, h);
+            let got = union(d.persons.iter().map(|p| &p.instance.mask), w, h).unwrap();
             ious.push(iou(&got, &truth).unwrap());
         }
         let mean = ious.iter().sum::<f64>() / ious.len().max(1) as f64;
@@ -167,7 +140,7 @@ fn person_masks_match_the_synthetic_ground_truth() {
 #[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup)"]
 fn the_landmark_root_lands_on_the_synthetic_root_joint_and_follows_it() {
     let det = detector();
-    let (dir, seq) = synthetic(Preset::PersonTracking, 24, "root");
+    let (dir, seq) = synthetic(Preset::PersonTracking, 24, (640, 480), "root");
     let (gt, humans) = (
         seq.groundtruth.clone().unwrap(),
         eval::Trajectory::read_tum(&dir.join("humans.txt")).unwrap(),
