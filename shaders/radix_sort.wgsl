@@ -30,6 +30,11 @@ fn digit(k: u32) -> u32 {
     return (key >> params.n.z) & (RADIX - 1u);
 }
 
+// The [start, end) of the keys block `block` owns.
+fn block_keys(block: u32) -> vec2<u32> {
+    return vec2<u32>(block * BLOCK, min(params.n.x, (block + 1u) * BLOCK));
+}
+
 @compute @workgroup_size(64)
 fn histogram(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -37,18 +42,17 @@ fn histogram(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let block = linear_workgroup(wid, nwg) * 64u + lid;
-    let blocks = params.n.y;
-    if (block >= blocks) {
+    if (block >= params.n.y) {
         return;
     }
+    let keys = block_keys(block);
     var counts: array<u32, 256>;
-    let end = min(params.n.x, (block + 1u) * BLOCK);
-    for (var k = block * BLOCK; k < end; k = k + 1u) {
+    for (var k = keys.x; k < keys.y; k = k + 1u) {
         let d = digit(k);
         counts[d] = counts[d] + 1u;
     }
     for (var d = 0u; d < RADIX; d = d + 1u) {
-        hist[d * blocks + block] = counts[d];
+        hist[d * params.n.y + block] = counts[d];
     }
 }
 
@@ -59,16 +63,15 @@ fn scatter(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let block = linear_workgroup(wid, nwg) * 64u + lid;
-    let blocks = params.n.y;
-    if (block >= blocks) {
+    if (block >= params.n.y) {
         return;
     }
+    let keys = block_keys(block);
     var next: array<u32, 256>;
     for (var d = 0u; d < RADIX; d = d + 1u) {
-        next[d] = hist[d * blocks + block];
+        next[d] = hist[d * params.n.y + block];
     }
-    let end = min(params.n.x, (block + 1u) * BLOCK);
-    for (var k = block * BLOCK; k < end; k = k + 1u) {
+    for (var k = keys.x; k < keys.y; k = k + 1u) {
         let d = digit(k);
         let to = next[d];
         next[d] = to + 1u;
