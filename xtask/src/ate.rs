@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use eval::{Alignment, Association, AteOptions, Trajectory, ate};
+use datasets::Trajectory;
+use eval::{AlignmentMode, Association, AteOptions, ate};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum AlignArg {
@@ -21,12 +22,12 @@ pub enum AssocArg {
     Nearest,
 }
 
-impl From<AlignArg> for Alignment {
+impl From<AlignArg> for AlignmentMode {
     fn from(a: AlignArg) -> Self {
         match a {
-            AlignArg::Se3 => Alignment::Se3,
-            AlignArg::Sim3 => Alignment::Sim3,
-            AlignArg::None => Alignment::None,
+            AlignArg::Se3 => AlignmentMode::Se3,
+            AlignArg::Sim3 => AlignmentMode::Sim3,
+            AlignArg::None => AlignmentMode::None,
         }
     }
 }
@@ -47,7 +48,7 @@ pub struct AteArgs {
     gt: PathBuf,
     /// Estimated trajectory (TUM format).
     est: PathBuf,
-    /// Alignment of the estimate onto the reference.
+    /// AlignmentMode of the estimate onto the reference.
     #[arg(long, value_enum, default_value = "se3")]
     align: AlignArg,
     /// Largest timestamp difference of a pair, seconds (evo's default; TUM uses 0.02).

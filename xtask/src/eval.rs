@@ -5,8 +5,10 @@
 //! paper's PG-SLAM numbers beside ours. ATE follows TUM's `evaluate_ate.py`, as the dynamic
 //! SLAM papers report it: one-to-one association within 0.02 s, SE(3) alignment.
 //!
-//! The estimates come from running pgslam on each sequence (with `--config`), or from
-//! `--est-dir`: `<est-dir>/<sequence>.txt` or `<est-dir>/<sequence>/trajectory.txt`.
+//! The estimates come from running the release `pgslam` binary on each sequence (with
+//! `--config`; its results land in `<out>/<sequence>/`), or from `--est-dir`:
+//! `<est-dir>/<sequence>.txt` or `<est-dir>/<sequence>/trajectory.txt`. Both score with the
+//! same convention, `eval::AteOptions::TUM` unless the options below change it.
 
 mod paper;
 
@@ -14,8 +16,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
-use eval::datasets::{OpenOptions, Sequence};
-use eval::{AteOptions, Trajectory, ate};
+use datasets::{OpenOptions, Sequence, Trajectory};
+use eval::{AteOptions, ate};
 
 use crate::ate::{AlignArg, AssocArg};
 use crate::download::{BONN_SEQUENCES, DatasetArg, NEUMAN_SEQUENCES, TUM_SEQUENCES};
@@ -42,7 +44,7 @@ pub struct EvalArgs {
     /// Where the results go.
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
-    /// Alignment.
+    /// AlignmentMode.
     #[arg(long, value_enum, default_value = "se3")]
     align: AlignArg,
     /// Timestamp association (TUM's one-to-one by default).
@@ -96,7 +98,8 @@ fn sequence_dirs(a: &EvalArgs) -> anyhow::Result<Vec<PathBuf>> {
                 &|s| s.to_string(),
             )?),
             "synthetic" => bail!(
-                "synthetic sequences are not generated yet (`cargo xtask synth`, synthetic-data issue); pass their folders instead"
+                "synthetic sequences have no fixed set: write them with `cargo xtask synth \
+                 --preset P --out DIR` and pass their folders"
             ),
             dir => dirs.push(PathBuf::from(dir)),
         }
@@ -129,10 +132,6 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
             c.display()
         );
     }
-    let config = match &a.config {
-        Some(f) => pgslam::PipelineConfig::from_toml_file(f)?,
-        None => pgslam::PipelineConfig::default(),
-    };
     let opts = AteOptions {
         alignment: a.align.into(),
         association: a.assoc.into(),
@@ -151,15 +150,19 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
             .groundtruth
             .as_ref()
             .with_context(|| format!("{}: no ground truth", dir.display()))?;
+        let run_dir = a.out.join(&seq.name);
         let est = match &a.est_dir {
-            Some(est_dir) => Trajectory::read_tum(&estimate_for(est_dir, &seq.name)?)?,
-            None => run_pipeline(&seq, config)?,
+            Some(est_dir) => {
+                let est = Trajectory::read_tum(&estimate_for(est_dir, &seq.name)?)?;
+                std::fs::create_dir_all(&run_dir)
+                    .with_context(|| format!("creating {}", run_dir.display()))?;
+                est.write_tum(&run_dir.join("trajectory.txt"))?;
+                est
+            }
+            None => run_pipeline(&dir, &run_dir, a.config.as_deref())?,
         };
         let r = ate(gt, &est, &opts)
             .with_context(|| format!("ATE of the estimate for {}", seq.name))?;
-        let out_traj = a.out.join(&seq.name).join("trajectory.txt");
-        std::fs::create_dir_all(out_traj.parent().expect("has a parent"))?;
-        est.write_tum(&out_traj)?;
         eprintln!(
             "{}: {} pairs, ATE RMSE {:.2} cm, SD {:.2} cm",
             seq.name,
@@ -180,22 +183,20 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs pgslam on every frame of `seq` and returns its trajectory.
-fn run_pipeline(seq: &Sequence, config: pgslam::PipelineConfig) -> anyhow::Result<Trajectory> {
-    let start = std::time::Instant::now();
-    let mut p = pgslam::Pipeline::new(config)?;
-    for (i, frame) in seq.frames().enumerate() {
-        p.process(frame?)?;
-        if (i + 1) % 50 == 0 {
-            eprintln!("{}: {} / {} frames", seq.name, i + 1, seq.len());
-        }
+/// Runs the `pgslam` binary on every frame of the sequence in `dir`, its results into `out`,
+/// and returns its trajectory.
+fn run_pipeline(dir: &Path, out: &Path, config: Option<&Path>) -> anyhow::Result<Trajectory> {
+    let mut args = vec![
+        "run".as_ref(),
+        dir.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    if let Some(c) = config {
+        args.extend(["--config".as_ref(), c.as_os_str()]);
     }
-    eprintln!(
-        "{}: {:.2} fps",
-        seq.name,
-        seq.len() as f64 / start.elapsed().as_secs_f64()
-    );
-    Ok(p.trajectory().clone())
+    crate::pgslam_bin::run(args)?;
+    Ok(Trajectory::read_tum(&out.join("trajectory.txt"))?)
 }
 
 fn write_results(out: &Path, rows: &[Row]) -> anyhow::Result<()> {

@@ -1,9 +1,12 @@
 //! `cargo xtask …`: project tasks, one small module per command.
 
+#[cfg(test)]
+mod architecture_tests;
 mod ate;
 mod download;
 mod eval;
 mod models;
+mod pgslam_bin;
 mod rpe;
 mod setup;
 mod synth;

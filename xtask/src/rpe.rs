@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use eval::{Delta, RpeComponent, RpeOptions, Trajectory, rpe};
+use datasets::Trajectory;
+use eval::{Delta, RpeComponent, RpeOptions, rpe};
 
 use crate::ate::{AlignArg, AssocArg};
 
@@ -46,7 +47,7 @@ pub struct RpeArgs {
     /// Choose pairs on the reference (evo chooses them on the estimate).
     #[arg(long)]
     pairs_from_reference: bool,
-    /// Alignment before measuring (only sim3 changes RPE).
+    /// AlignmentMode before measuring (only sim3 changes RPE).
     #[arg(long, value_enum, default_value = "none")]
     align: AlignArg,
     /// Largest timestamp difference of a pair, seconds.

@@ -1,61 +1,16 @@
-//! `cargo xtask synth`: writes a synthetic dynamic RGB-D sequence with full ground truth.
+//! `cargo xtask synth ARGS…`: writes a synthetic dynamic RGB-D sequence with full ground truth,
+//! by `pgslam synth ARGS…` (the generator needs the body model and flow crates, which xtask
+//! does not build); `pgslam synth --help` lists the options.
 
-use std::path::PathBuf;
-use std::time::Instant;
-
-use eval::synthetic::{Preset, SynthConfig, write_sequence};
-
-/// Arguments of `cargo xtask synth`.
+/// Arguments of `cargo xtask synth`, passed on unchanged.
 #[derive(clap::Args)]
 pub struct SynthArgs {
-    /// static_room, moving_box, walking_human, crowd, walking_halfsphere or person_tracking.
-    #[arg(long, default_value = "walking_human")]
-    preset: String,
-    /// Number of frames (30 Hz).
-    #[arg(long, default_value_t = 300)]
-    frames: usize,
-    /// Seed of textures, motions and sensor noise (same seed → identical files).
-    #[arg(long, default_value_t = 7)]
-    seed: u64,
-    /// Image width and height.
-    #[arg(long, default_value_t = 640)]
-    width: u32,
-    /// See `--width`.
-    #[arg(long, default_value_t = 480)]
-    height: u32,
-    /// Output folder (TUM layout), e.g. datasets/synthetic/walking_human.
-    #[arg(long)]
-    out: PathBuf,
+    /// `--preset P --out DIR [--frames N] [--seed S] [--width W --height H]`, as `pgslam synth`.
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    args: Vec<String>,
 }
 
-/// Runs `cargo xtask synth`.
+/// Runs `cargo xtask synth` through `pgslam synth`.
 pub fn run(a: &SynthArgs) -> anyhow::Result<()> {
-    let preset: Preset = a.preset.parse().map_err(anyhow::Error::msg)?;
-    let cfg = SynthConfig {
-        preset,
-        frames: a.frames,
-        seed: a.seed,
-        width: a.width,
-        height: a.height,
-        ..SynthConfig::default()
-    };
-    let t = Instant::now();
-    let bar = indicatif::ProgressBar::new(a.frames as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let s = write_sequence(&cfg, &a.out, &mut |n| bar.set_position(n as u64))?;
-    bar.finish_and_clear();
-    println!(
-        "{} frames of {:?} (seed {}) in {:.1} s → {}; depth holes {:.1} %, flow occluded {:.1} %",
-        s.frames,
-        preset,
-        a.seed,
-        t.elapsed().as_secs_f64(),
-        a.out.display(),
-        100.0 * s.depth_holes,
-        100.0 * s.occluded
-    );
-    Ok(())
+    crate::pgslam_bin::run(std::iter::once("synth".to_string()).chain(a.args.iter().cloned()))
 }

@@ -8,7 +8,7 @@ use crate::{Error, Result};
 
 /// Which transform aligns the estimate to the reference.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Alignment {
+pub enum AlignmentMode {
     /// Rotation + translation (evo `-a`, TUM `evaluate_ate.py`).
     Se3,
     /// Rotation + translation + scale (evo `-as`, monocular).
@@ -50,14 +50,14 @@ impl Similarity {
 pub fn umeyama(
     estimate: &[DVec3],
     reference: &[DVec3],
-    alignment: Alignment,
+    alignment: AlignmentMode,
 ) -> Result<Similarity> {
     assert_eq!(
         estimate.len(),
         reference.len(),
         "umeyama: point sets differ in length"
     );
-    if alignment == Alignment::None {
+    if alignment == AlignmentMode::None {
         return Ok(Similarity::IDENTITY);
     }
     let n = estimate.len();
@@ -106,7 +106,7 @@ pub fn umeyama(
         s.z = -1.0;
     }
     let rotation = u * DMat3::from_diagonal(s) * v.transpose();
-    let scale = if alignment == Alignment::Sim3 {
+    let scale = if alignment == AlignmentMode::Sim3 {
         (d[0] * s.x + d[1] * s.y + d[2] * s.z) / sigma_x
     } else {
         1.0
@@ -133,7 +133,7 @@ mod tests {
         let r = DMat3::from_euler(glam::EulerRot::XYZ, 0.3, -0.7, 1.1);
         let t = DVec3::new(1.0, -2.0, 0.5);
         let reference: Vec<DVec3> = pts.iter().map(|p| 2.5 * (r * *p) + t).collect();
-        let sim = umeyama(&pts, &reference, Alignment::Sim3).unwrap();
+        let sim = umeyama(&pts, &reference, AlignmentMode::Sim3).unwrap();
         assert!((sim.scale - 2.5).abs() < 1e-10);
         assert!(sim.rotation.abs_diff_eq(r, 1e-10));
         assert!((sim.translation - t).length() < 1e-10);
@@ -142,10 +142,10 @@ mod tests {
     #[test]
     fn straight_lines_are_a_clear_error() {
         let line: Vec<DVec3> = (0..10).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect();
-        let e = umeyama(&line, &line, Alignment::Se3)
+        let e = umeyama(&line, &line, AlignmentMode::Se3)
             .unwrap_err()
             .to_string();
         assert!(e.contains("collinear"), "{e}");
-        assert!(umeyama(&line[..2], &line[..2], Alignment::Se3).is_err());
+        assert!(umeyama(&line[..2], &line[..2], AlignmentMode::Se3).is_err());
     }
 }

@@ -3,13 +3,15 @@
 
 use glam::DVec3;
 
-use crate::{Alignment, Association, Error, Result, Similarity, Trajectory, associate, umeyama};
+use crate::{
+    AlignmentMode, Association, Error, Result, Similarity, Trajectory, associate, umeyama,
+};
 
 /// Options of an ATE evaluation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AteOptions {
     /// Alignment of the estimate onto the reference.
-    pub alignment: Alignment,
+    pub alignment: AlignmentMode,
     /// Timestamp pairing.
     pub association: Association,
     /// Largest timestamp difference of a pair, seconds (evo's default 0.01; TUM's 0.02).
@@ -18,15 +20,29 @@ pub struct AteOptions {
     pub offset_s: f64,
 }
 
+impl AteOptions {
+    /// `evo_ape tum GT EST -a`: SE(3) alignment, evo's nearest association within 0.01 s.
+    pub const EVO: Self = Self {
+        alignment: AlignmentMode::Se3,
+        association: Association::Nearest,
+        max_difference_s: 0.01,
+        offset_s: 0.0,
+    };
+
+    /// TUM's `evaluate_ate.py` (the convention of the paper's tables and the dynamic-SLAM
+    /// literature): SE(3) alignment, one-to-one greedy association within 0.02 s.
+    pub const TUM: Self = Self {
+        alignment: AlignmentMode::Se3,
+        association: Association::Tum,
+        max_difference_s: 0.02,
+        offset_s: 0.0,
+    };
+}
+
 impl Default for AteOptions {
-    /// evo's defaults with `-a`: SE(3) alignment, nearest association, 0.01 s.
+    /// [`AteOptions::EVO`], evo's defaults with `-a`.
     fn default() -> Self {
-        Self {
-            alignment: Alignment::Se3,
-            association: Association::Nearest,
-            max_difference_s: 0.01,
-            offset_s: 0.0,
-        }
+        Self::EVO
     }
 }
 
@@ -176,7 +192,7 @@ mod tests {
             &gt,
             &est,
             &AteOptions {
-                alignment: Alignment::None,
+                alignment: AlignmentMode::None,
                 ..AteOptions::default()
             },
         )

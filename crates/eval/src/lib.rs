@@ -1,14 +1,17 @@
-//! Evaluation for pgslam: trajectories, timestamp association, alignment and ATE statistics
-//! equal to `evo` and TUM's `evaluate_ate.py`.
+//! Metrics for pgslam: timestamp association, Umeyama alignment, ATE and RPE equal to `evo` and
+//! TUM's `evaluate_ate.py`, and the image metrics (PSNR, SSIM, masked PSNR) of rendered views.
 //!
 //! # Concepts
-//! - **Trajectory**: timestamped poses (`world_from_camera`), read and written in TUM format.
-//! - **Association**: pairing of reference and estimate timestamps ([`Association`]).
-//! - **Alignment**: the SE(3)/Sim(3) transform that best maps the estimate onto the reference
-//!   (Umeyama), applied before the errors are measured.
+//! - **Association**: pairing of reference and estimate timestamps ([`Association`], shared
+//!   with the dataset readers, which pair colour with depth the same way).
+//! - **AlignmentMode**: the SE(3)/Sim(3) transform that best maps the estimate onto the reference
+//!   (Umeyama), applied before the errors are measured ([`AlignmentMode`]).
 //! - **ATE**: statistics of the translation errors of the aligned pairs ([`ate`]); the same
-//!   function scores human root trajectories (e.g. against NeuMan's `humans.txt`).
+//!   function scores human root trajectories (e.g. against NeuMan's `humans.txt`). Two named
+//!   conventions: [`AteOptions::EVO`] (`evo_ape tum GT EST -a`) and [`AteOptions::TUM`]
+//!   (`evaluate_ate.py`, which the dynamic-SLAM papers report).
 //! - **RPE**: statistics of relative-motion errors over pose pairs Δ apart ([`rpe`]).
+//! - **Image metrics**: [`psnr`] and [`ssim`] over all pixels or a mask.
 //!
 //! ```text
 //! reference.txt ─┐
@@ -16,20 +19,17 @@
 //! estimate.txt ──┘
 //! ```
 //!
-//! [`datasets`] streams frames of TUM, Bonn, NeuMan and TUM-layout folders.
+//! Trajectories ([`Trajectory`]) are read and written by the `datasets` crate.
 
 mod align;
-mod associate;
 mod ate;
-pub mod datasets;
 mod error;
+mod image_metrics;
 mod rpe;
-pub mod synthetic;
-mod trajectory;
 
-pub use align::{Alignment, Similarity, umeyama};
-pub use associate::{Association, associate};
+pub use align::{AlignmentMode, Similarity, umeyama};
 pub use ate::{Ate, AteOptions, ErrorStats, ate};
+pub use datasets::{Association, Trajectory, associate};
 pub use error::{Error, Result};
+pub use image_metrics::{psnr, ssim};
 pub use rpe::{Delta, RpeComponent, RpeOptions, rpe};
-pub use trajectory::Trajectory;

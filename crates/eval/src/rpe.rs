@@ -15,7 +15,9 @@
 use glam::DVec3;
 use splat_core::Pose;
 
-use crate::{Alignment, Association, Error, ErrorStats, Result, Trajectory, associate, umeyama};
+use crate::{
+    AlignmentMode, Association, Error, ErrorStats, Result, Trajectory, associate, umeyama,
+};
 
 /// The unit of the RPE step Δ.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,7 +51,7 @@ pub struct RpeOptions {
     /// Choose pairs on the reference instead of the estimate (evo `--pairs_from_reference`).
     pub pairs_from_reference: bool,
     /// Alignment before measuring (only Sim(3) changes RPE, through the scale).
-    pub alignment: Alignment,
+    pub alignment: AlignmentMode,
     /// Timestamp pairing.
     pub association: Association,
     /// Largest timestamp difference of a pair, seconds.
@@ -64,7 +66,7 @@ impl Default for RpeOptions {
             component: RpeComponent::Translation,
             all_pairs: false,
             pairs_from_reference: false,
-            alignment: Alignment::None,
+            alignment: AlignmentMode::None,
             association: Association::Nearest,
             max_difference_s: 0.01,
         }
@@ -169,7 +171,7 @@ pub fn rpe(reference: &Trajectory, estimate: &Trajectory, opts: &RpeOptions) -> 
         .map(|&(i, _)| reference.timestamps[i])
         .collect();
     let mut est: Vec<Pose> = pairs.iter().map(|&(_, j)| estimate.poses[j]).collect();
-    if opts.alignment != Alignment::None {
+    if opts.alignment != AlignmentMode::None {
         let pe: Vec<DVec3> = est.iter().map(|p| p.translation).collect();
         let pr: Vec<DVec3> = refs.iter().map(|p| p.translation).collect();
         let s = umeyama(&pe, &pr, opts.alignment)?;

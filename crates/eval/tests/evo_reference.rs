@@ -5,14 +5,14 @@
 
 use std::path::PathBuf;
 
-use eval::{Alignment, Association, AteOptions, Trajectory, ate};
+use eval::{AlignmentMode, Association, AteOptions, Trajectory, ate};
 
 fn data() -> PathBuf {
     PathBuf::from(std::env::var("PGSLAM_DATA").expect("set PGSLAM_DATA to ../shared/data"))
         .join("trajectories/fr2_desk")
 }
 
-fn run(alignment: Alignment, max_difference_s: f64) -> eval::Ate {
+fn run(alignment: AlignmentMode, max_difference_s: f64) -> eval::Ate {
     let gt = Trajectory::read_tum(&data().join("fr2_desk_groundtruth.txt")).unwrap();
     let est = Trajectory::read_tum(&data().join("fr2_desk_ORB.txt")).unwrap();
     let opts = AteOptions {
@@ -27,7 +27,7 @@ fn run(alignment: Alignment, max_difference_s: f64) -> eval::Ate {
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn se3_aligned_ate_equals_evo_at_10ms() {
-    let r = run(Alignment::Se3, 0.01);
+    let r = run(AlignmentMode::Se3, 0.01);
     assert_eq!(r.stats.pairs, 2174);
     assert!((r.stats.rmse - 0.008119).abs() < 1e-6, "{}", r.stats.rmse);
 }
@@ -35,7 +35,7 @@ fn se3_aligned_ate_equals_evo_at_10ms() {
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn unaligned_ate_equals_evo_at_10ms() {
-    let r = run(Alignment::None, 0.01);
+    let r = run(AlignmentMode::None, 0.01);
     assert_eq!(r.stats.pairs, 2174);
     assert!((r.stats.rmse - 3.173994).abs() < 1e-6, "{}", r.stats.rmse);
 }
@@ -43,7 +43,7 @@ fn unaligned_ate_equals_evo_at_10ms() {
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn se3_aligned_ate_equals_evo_at_20ms() {
-    let r = run(Alignment::Se3, 0.02);
+    let r = run(AlignmentMode::Se3, 0.02);
     assert_eq!(r.stats.pairs, 2225);
     assert!((r.stats.rmse - 0.008146).abs() < 1e-6, "{}", r.stats.rmse);
 }

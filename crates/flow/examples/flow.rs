@@ -5,7 +5,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use flow::{ConsistencyConfig, Dis, OpticalFlow, Preset, flo, forward_backward, read_rgb, viz};
+use datasets::read_rgb;
+use flow::{ConsistencyConfig, Dis, OpticalFlow, Preset, flo, forward_backward, viz};
 
 /// Optical flow between two images (DIS).
 #[derive(clap::Parser)]

@@ -9,7 +9,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use flow::{Dis, OpticalFlow, Preset, flo, read_rgb};
+use datasets::read_rgb;
+use flow::{Dis, OpticalFlow, Preset, flo};
 
 /// Timed runs per pair; the median is reported.
 const RUNS: usize = 5;

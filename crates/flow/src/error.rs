@@ -6,15 +6,15 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{path}: {error}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        error: std::io::Error,
+        source: std::io::Error,
     },
     /// A file's content is not what its format requires.
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", path.display())]
     Format {
         /// The file.
         path: PathBuf,
@@ -27,9 +27,13 @@ pub enum Error {
     /// An invalid option or input value.
     #[error("invalid input: {0}")]
     Invalid(String),
-    /// An ONNX model failed to load or run, or broke the documented contract.
+    /// An ONNX model failed to run, or broke the documented contract.
     #[error("model: {0}")]
     Model(String),
+    /// ONNX Runtime or a model could not be loaded.
+    #[cfg(feature = "onnx")]
+    #[error(transparent)]
+    Runtime(#[from] ort_env::Error),
 }
 
 /// Result alias.

@@ -24,9 +24,9 @@ pub fn write_flo(path: &Path, flow: &FlowField) -> Result<()> {
         bytes.extend_from_slice(&u.to_le_bytes());
         bytes.extend_from_slice(&v.to_le_bytes());
     }
-    std::fs::write(path, bytes).map_err(|error| Error::Io {
+    std::fs::write(path, bytes).map_err(|source| Error::Io {
         path: path.to_path_buf(),
-        error,
+        source,
     })
 }
 
@@ -36,9 +36,9 @@ pub fn write_flo(path: &Path, flow: &FlowField) -> Result<()> {
 /// A missing file, a wrong tag, a non-positive or implausible size, or a truncated or
 /// oversized payload — each naming the file.
 pub fn read_flo(path: &Path) -> Result<FlowField> {
-    let bytes = std::fs::read(path).map_err(|error| Error::Io {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
-        error,
+        source,
     })?;
     let bad = |message: String| Error::Format {
         path: path.to_path_buf(),

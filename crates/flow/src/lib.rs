@@ -32,7 +32,6 @@ mod dis;
 mod error;
 mod field;
 pub mod flo;
-mod image_io;
 mod plane;
 #[cfg(feature = "onnx")]
 pub mod raft;
@@ -42,7 +41,6 @@ pub use consistency::{ConsistencyConfig, forward_backward, mark_inconsistent};
 pub use dis::{Dis, DisConfig, Preset, VariationalConfig};
 pub use error::{Error, Result};
 pub use field::FlowField;
-pub use image_io::read_rgb;
 
 use splat_core::RgbImage;
 

@@ -43,8 +43,7 @@ impl OnnxFlow {
     /// A runtime that cannot be loaded or is too old, a missing or invalid model, or a model
     /// whose inputs and outputs are not the contract's — each naming the file.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
-        let session = ort_env::load_session(model, runtime, &["image1", "image2"], &["flow"])
-            .map_err(|e| Error::Model(e.to_string()))?;
+        let session = ort_env::load_session(model, runtime, &["image1", "image2"], &["flow"])?;
         Ok(Self {
             session: Mutex::new(session),
             model: model.to_path_buf(),
@@ -56,7 +55,7 @@ impl OnnxFlow {
     /// # Errors
     /// As [`OnnxFlow::load`], or when the variable is unset.
     pub fn load_with_env_runtime(model: &Path) -> Result<Self> {
-        let runtime = ort_env::runtime_from_env().map_err(|e| Error::Model(e.to_string()))?;
+        let runtime = ort_env::runtime_from_env()?;
         Self::load(model, &runtime)
     }
 }

@@ -34,11 +34,8 @@ pub struct MapAlignConfig {
 
 impl Default for MapAlignConfig {
     fn default() -> Self {
-        // Measured on the corner scene of `tests/align_maps.rs` (7.4 cm mean misplacement):
-        // appearance alone (2×60 iterations) → 1.3 cm, point-to-plane ICP alone → 0.26 cm,
-        // both → 1.7 cm; on fr1_rpy with splits: 3.21 / 3.47 / 3.31 cm ATE. ICP stays on:
-        // appearance steps of Adam move ΔT by at most ~lr per iteration, so without ICP a
-        // loop correction of decimetres is out of reach.
+        // ICP stays on: appearance steps of Adam move ΔT by at most ~lr per iteration, so
+        // without ICP a loop correction of decimetres is out of reach (docs/tuning.md).
         Self {
             alternations: 2,
             icp_iterations: 10,

@@ -55,7 +55,12 @@ const TEST_SAMPLES: usize = 2000;
 
 /// Fraction of `moving`'s (sampled) centres, moved by `delta`, within `distance` of a centre
 /// of `reference`.
-pub fn overlap(reference: &LocalMap, moving: &LocalMap, delta: &Pose, distance: f32) -> f32 {
+pub fn local_map_overlap(
+    reference: &LocalMap,
+    moving: &LocalMap,
+    delta: &Pose,
+    distance: f32,
+) -> f32 {
     let grid = Grid::new(&reference.cloud.means, distance);
     let means = &moving.cloud.means;
     let stride = (means.len() / TEST_SAMPLES).max(1);
@@ -74,7 +79,13 @@ pub fn overlap(reference: &LocalMap, moving: &LocalMap, delta: &Pose, distance: 
 
 /// Of `moving`'s (sampled) centres moved by `delta` that have a near `reference` centre
 /// (within `near`) with a surface normal, the fraction within `distance` of that surface.
-pub fn fit(reference: &LocalMap, moving: &LocalMap, delta: &Pose, near: f32, distance: f32) -> f32 {
+pub fn local_map_fit(
+    reference: &LocalMap,
+    moving: &LocalMap,
+    delta: &Pose,
+    near: f32,
+    distance: f32,
+) -> f32 {
     let grid = Grid::new(&reference.cloud.means, near);
     let means = &moving.cloud.means;
     let stride = (means.len() / TEST_SAMPLES).max(1);
@@ -113,7 +124,7 @@ pub struct LoopClosure {
 ///
 /// The candidate is the one with the largest overlap; the newest map is aligned to it
 /// (eq. 12); the loop is kept only if the correction is plausible and the fit after it is
-/// good. The correction is then distributed by [`distribute`].
+/// good. The correction is then distributed by [`distribute_correction`].
 ///
 /// # Errors
 /// A render error of the alignment.
@@ -130,7 +141,7 @@ pub fn detect_loop(
     let moving = &maps[newest];
     let best = (0..newest - 1)
         .map(|i| {
-            let o = overlap(&maps[i], moving, &Pose::IDENTITY, cfg.overlap_distance_m);
+            let o = local_map_overlap(&maps[i], moving, &Pose::IDENTITY, cfg.overlap_distance_m);
             (i, o)
         })
         .filter(|(_, o)| *o >= cfg.min_overlap)
@@ -144,7 +155,7 @@ pub fn detect_loop(
     {
         return Ok(None);
     }
-    let fit = fit(
+    let fit = local_map_fit(
         &maps[reference],
         moving,
         &measured,
@@ -158,7 +169,7 @@ pub fn detect_loop(
         .iter()
         .map(|m| m.keyframes[0].pose)
         .collect();
-    let corrections = distribute(&anchors, &measured, cfg.graph_iterations);
+    let corrections = distribute_correction(&anchors, &measured, cfg.graph_iterations);
     Ok(Some(LoopClosure {
         reference,
         overlap: overlap_fraction,
@@ -175,7 +186,7 @@ pub fn detect_loop(
 /// one edge per consecutive pair (their current relative pose) and the loop edge (the
 /// relative pose after the correction) is solved by Gauss–Newton; the result is the
 /// correction `world' = C · world` of every anchor after the first.
-pub fn distribute(anchors: &[Pose], measured: &Pose, iterations: usize) -> Vec<Pose> {
+pub fn distribute_correction(anchors: &[Pose], measured: &Pose, iterations: usize) -> Vec<Pose> {
     let n = anchors.len();
     if n < 2 {
         return Vec::new();
@@ -318,7 +329,7 @@ mod tests {
         // The loop measurement: the correction that puts the last anchor where it belongs.
         let last = truth.len() - 1;
         let measured = truth[last] * drifted[last].inverse();
-        let corrections = distribute(&drifted, &measured, 10);
+        let corrections = distribute_correction(&drifted, &measured, 10);
         assert_eq!(corrections.len(), last);
         let corrected: Vec<Pose> = corrections
             .iter()
@@ -341,7 +352,7 @@ mod tests {
     #[test]
     fn a_consistent_chain_is_left_alone() {
         let anchors = circle(5);
-        let corrections = distribute(&anchors, &Pose::IDENTITY, 10);
+        let corrections = distribute_correction(&anchors, &Pose::IDENTITY, 10);
         for c in corrections {
             assert!(c.translation.length() < 1e-9 && c.angle_rad() < 1e-9);
         }

@@ -42,7 +42,7 @@ fn run() -> Result<(), String> {
         }
     }
     let rgb_path = rgb_path.ok_or("usage: landmarks RGB.png [--box x0,y0,x1,y1] [--json]")?;
-    let rgb = flow::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
+    let rgb = datasets::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
     let detector =
         PersonDetector::load_default(PersonConfig::default()).map_err(|e| e.to_string())?;
     let poses: Vec<BodyLandmarks> = match bbox {

@@ -42,9 +42,9 @@ fn run() -> Result<(), String> {
     if !(scale > 0.0) {
         return Err("--depth-scale must be positive".into());
     }
-    let rgb = flow::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
+    let rgb = datasets::read_rgb(&rgb_path).map_err(|e| e.to_string())?;
     let depth = depth
-        .map(|p| eval::datasets::read_depth(&p, scale).map_err(|e| e.to_string()))
+        .map(|p| datasets::read_depth(&p, scale).map_err(|e| e.to_string()))
         .transpose()?;
     let detector =
         PersonDetector::load_default(PersonConfig::default()).map_err(|e| e.to_string())?;

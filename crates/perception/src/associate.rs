@@ -10,14 +10,14 @@ use crate::{Class, Error, Instance, Result, iou};
 
 /// Matching thresholds and track lifetime.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct TrackerConfig {
+pub struct InstanceTrackerConfig {
     /// Smallest IoU (warped track vs detection) that is a match.
     pub min_iou: f64,
     /// Frames a track may go unmatched before it dies.
     pub max_missing: usize,
 }
 
-impl Default for TrackerConfig {
+impl Default for InstanceTrackerConfig {
     fn default() -> Self {
         Self {
             min_iou: 0.3,
@@ -55,7 +55,7 @@ pub struct TrackEvents {
 /// Stable ids over a sequence.
 #[derive(Clone, Debug, Default)]
 pub struct InstanceTracker {
-    cfg: TrackerConfig,
+    cfg: InstanceTrackerConfig,
     tracks: Vec<Track>,
     next_id: u32,
     frame: usize,
@@ -97,7 +97,7 @@ pub fn warp_mask(mask: &Mask, flow: &flow::FlowField) -> Result<Mask> {
 
 impl InstanceTracker {
     /// A tracker with no tracks.
-    pub fn new(cfg: TrackerConfig) -> Self {
+    pub fn new(cfg: InstanceTrackerConfig) -> Self {
         Self {
             cfg,
             ..Self::default()
@@ -213,7 +213,7 @@ mod tests {
 
     #[test]
     fn ids_follow_a_moving_square_through_the_flow_and_new_ones_are_born() {
-        let mut t = InstanceTracker::new(TrackerConfig::default());
+        let mut t = InstanceTracker::new(InstanceTrackerConfig::default());
         let first = t.update(&[item(square(2, 2, 8))], None).unwrap();
         assert_eq!((first.ids.clone(), first.born.clone()), (vec![0], vec![0]));
         // The square moves 6 px right, too far for IoU without the flow (2/14 overlap)…
@@ -231,9 +231,9 @@ mod tests {
 
     #[test]
     fn classes_never_match_and_missing_tracks_die_after_the_limit() {
-        let mut t = InstanceTracker::new(TrackerConfig {
+        let mut t = InstanceTracker::new(InstanceTrackerConfig {
             max_missing: 2,
-            ..TrackerConfig::default()
+            ..InstanceTrackerConfig::default()
         });
         t.update(&[item(square(2, 2, 8))], None).unwrap();
         let person = Instance {
@@ -252,7 +252,7 @@ mod tests {
 
     #[test]
     fn a_track_that_reappears_within_the_limit_keeps_its_id() {
-        let mut t = InstanceTracker::new(TrackerConfig::default());
+        let mut t = InstanceTracker::new(InstanceTrackerConfig::default());
         t.update(&[item(square(10, 10, 10))], None).unwrap();
         t.update(&[], None).unwrap();
         let e = t.update(&[item(square(11, 10, 10))], None).unwrap();

@@ -16,7 +16,23 @@ pub enum Error {
         /// What was wrong with its output.
         reason: String,
     },
-    /// A file could not be read or written.
+    /// A file or folder could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// An image file could not be decoded.
+    #[error("{}: {source}", path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: image::ImageError,
+    },
+    /// A file's content is not what its format requires.
     #[error("{}: {reason}", path.display())]
     File {
         /// The file or folder.
@@ -34,6 +50,13 @@ pub enum Error {
 
 /// `Result` with this crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+pub(crate) fn io_error(path: &std::path::Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
 
 pub(crate) fn file_error(path: &std::path::Path, reason: impl std::fmt::Display) -> Error {
     Error::File {

@@ -38,7 +38,7 @@ mod persons;
 mod precomputed;
 mod segment;
 
-pub use associate::{InstanceTracker, Track, TrackEvents, TrackerConfig, warp_mask};
+pub use associate::{InstanceTracker, InstanceTrackerConfig, Track, TrackEvents, warp_mask};
 pub use error::{Error, Result};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};

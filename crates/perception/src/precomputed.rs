@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 use splat_core::Image;
 
-use crate::error::file_error;
+use crate::error::{file_error, io_error};
 use crate::{Class, Error, Instance, Result};
 
 /// A folder of per-frame instance-id PNGs with their class map.
@@ -44,7 +44,7 @@ impl PrecomputedMasks {
             Some(up) if !here.is_file() && up.is_file() => up,
             _ => here,
         };
-        let text = std::fs::read_to_string(&class_file).map_err(|e| file_error(&class_file, e))?;
+        let text = std::fs::read_to_string(&class_file).map_err(io_error(&class_file))?;
         let raw: BTreeMap<String, String> = serde_json::from_str(&text).map_err(|e| {
             file_error(&class_file, format!("not a {{\"id\": \"class\"}} map: {e}"))
         })?;
@@ -66,8 +66,8 @@ impl PrecomputedMasks {
             }
         }
         let mut frames = Vec::new();
-        for entry in std::fs::read_dir(dir).map_err(|e| file_error(dir, e))? {
-            let path = entry.map_err(|e| file_error(dir, e))?.path();
+        for entry in std::fs::read_dir(dir).map_err(io_error(dir))? {
+            let path = entry.map_err(io_error(dir))?.path();
             if path.extension().is_none_or(|e| e != "png") {
                 continue;
             }
@@ -168,7 +168,10 @@ impl PrecomputedMasks {
 
 /// An 8- or 16-bit grey PNG as instance ids.
 fn read_ids(path: &Path) -> Result<Image<u16>> {
-    let img = image::open(path).map_err(|e| file_error(path, e))?;
+    let img = image::open(path).map_err(|source| crate::Error::Image {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let (w, h) = (img.width(), img.height());
     let data: Vec<u16> = match img {
         image::DynamicImage::ImageLuma8(g) => g.into_raw().into_iter().map(u16::from).collect(),

@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 mod common;
 
 use common::synthetic;
-use eval::synthetic::Preset;
-use perception::{Class, InstanceTracker, PrecomputedMasks, TrackerConfig};
+use perception::{Class, InstanceTracker, InstanceTrackerConfig, PrecomputedMasks};
+use synthetic::ScenePreset;
 
 /// The ground-truth ids of a frame's id image.
 fn ids_in(masks: &PrecomputedMasks, t: f64) -> Vec<u16> {
@@ -22,13 +22,13 @@ fn ids_in(masks: &PrecomputedMasks, t: f64) -> Vec<u16> {
 
 #[test]
 fn synthetic_ground_truth_reads_as_precomputed_masks_and_ids_stay_stable() {
-    let (dir, _) = synthetic(Preset::Crowd, 40, (320, 240), "tracks");
+    let (dir, _) = synthetic(ScenePreset::Crowd, 40, (320, 240), "tracks");
     let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
     assert_eq!(masks.len(), 40);
     // classes.json beside masks/: one item and two persons.
     let classes: Vec<Class> = masks.classes.values().copied().collect();
     assert_eq!(classes, vec![Class::Item, Class::Person, Class::Person]);
-    let mut tracker = InstanceTracker::new(TrackerConfig::default());
+    let mut tracker = InstanceTracker::new(InstanceTrackerConfig::default());
     // Ground-truth id → tracker id, which must never change.
     let mut seen: BTreeMap<u16, u32> = BTreeMap::new();
     let mut prev_flow: Option<flow::FlowField> = None;

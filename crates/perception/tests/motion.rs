@@ -1,19 +1,19 @@
 //! Motion segmentation of rigid items on a synthetic sequence with exact ground truth
-//! (`eval::synthetic`, moving_box): camera poses, depth, item masks and flow.
+//! (the `synthetic` crate, moving_box): camera poses, depth, item masks and flow.
 
 #![allow(clippy::unwrap_used)]
 
 mod common;
 
 use common::synthetic;
-use eval::synthetic::Preset;
 use perception::motion::{MotionConfig, moving_pixels, segment_items};
 use perception::{PrecomputedMasks, iou, union};
 use splat_core::{Image, Mask};
+use synthetic::ScenePreset;
 
 #[test]
 fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
-    let (dir, seq) = synthetic(Preset::MovingBox, 12, (320, 240), "motion");
+    let (dir, seq) = synthetic(ScenePreset::MovingBox, 12, (320, 240), "motion");
     let gt = seq.groundtruth.clone().unwrap();
     let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
     let k = seq.camera.intrinsics;
@@ -88,7 +88,7 @@ fn moving_items_are_found_from_flow_that_disagrees_with_the_camera_motion() {
 
 #[test]
 fn a_static_scene_under_camera_motion_has_no_moving_pixels() {
-    let (dir, seq) = synthetic(Preset::StaticRoom, 6, (320, 240), "static");
+    let (dir, seq) = synthetic(ScenePreset::StaticRoom, 6, (320, 240), "static");
     let gt = seq.groundtruth.clone().unwrap();
     let k = seq.camera.intrinsics;
     for i in 0..seq.len() - 1 {

@@ -10,10 +10,10 @@ use std::time::Instant;
 mod common;
 
 use common::synthetic;
-use eval::datasets::{OpenOptions, Sequence};
-use eval::synthetic::Preset;
+use datasets::{OpenOptions, Sequence};
 use perception::landmarks::crop_for_landmarks;
 use perception::{PersonConfig, PersonDetector, PrecomputedMasks, iou, union};
+use synthetic::ScenePreset;
 
 fn detector() -> PersonDetector {
     PersonDetector::load_default(PersonConfig::default()).unwrap()
@@ -87,9 +87,9 @@ fn the_person_detector_stays_quiet_on_real_frames_without_people() {
 fn person_masks_match_the_synthetic_ground_truth() {
     let det = detector();
     for (preset, name) in [
-        (Preset::PersonTracking, "person_tracking"),
-        (Preset::Crowd, "crowd"),
-        (Preset::WalkingHuman, "walking_human"),
+        (ScenePreset::PersonTracking, "person_tracking"),
+        (ScenePreset::Crowd, "crowd"),
+        (ScenePreset::WalkingHuman, "walking_human"),
     ] {
         let (dir, seq) = synthetic(preset, 24, (640, 480), name);
         let masks = PrecomputedMasks::open(&dir.join("masks")).unwrap();
@@ -122,7 +122,7 @@ fn person_masks_match_the_synthetic_ground_truth() {
         // (small, distant synthetic people) are reported, not bounded. Measured: median 0.92,
         // one frame of 8 missed (the person's mask merged with a neighbour and BlazePose
         // rejected the crop).
-        if preset == Preset::PersonTracking {
+        if preset == ScenePreset::PersonTracking {
             let mut sorted = ious.clone();
             sorted.sort_by(f64::total_cmp);
             let missed = ious.iter().filter(|v| **v < 0.5).count();
@@ -140,10 +140,10 @@ fn person_masks_match_the_synthetic_ground_truth() {
 #[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup)"]
 fn the_landmark_root_lands_on_the_synthetic_root_joint_and_follows_it() {
     let det = detector();
-    let (dir, seq) = synthetic(Preset::PersonTracking, 24, (640, 480), "root");
+    let (dir, seq) = synthetic(ScenePreset::PersonTracking, 24, (640, 480), "root");
     let (gt, humans) = (
         seq.groundtruth.clone().unwrap(),
-        eval::Trajectory::read_tum(&dir.join("humans.txt")).unwrap(),
+        datasets::Trajectory::read_tum(&dir.join("humans.txt")).unwrap(),
     );
     let k = seq.camera.intrinsics;
     let (mut from_mask, mut from_previous) = (Vec::new(), Vec::new());

@@ -4,17 +4,7 @@
 use splat_core::{CpuRasterizer, Rasterizer};
 
 /// The rendering backend of a run.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Deserialize,
-    serde::Serialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// splat-core's multi-threaded CPU rasterizer (bitwise reproducible).
@@ -35,6 +25,19 @@ impl Backend {
         match self {
             Self::Cpu => Ok(Box::new(CpuRasterizer)),
             Self::Wgpu => open_wgpu(),
+        }
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+
+    /// `cpu` or `wgpu`, as in config files.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "cpu" => Ok(Self::Cpu),
+            "wgpu" => Ok(Self::Wgpu),
+            other => Err(format!("unknown backend '{other}' (cpu or wgpu)")),
         }
     }
 }

@@ -5,18 +5,29 @@ use std::path::Path;
 use mapping_bg::MappingConfig;
 use tracking::TrackingConfig;
 
-use crate::Backend;
+use crate::{Backend, Error, Result};
 
 /// Processing resolution.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Resolution {
     /// The sensor's resolution.
     Full,
     /// Half in each dimension (4× fewer pixels): the CPU default.
     Half,
+}
+
+impl std::str::FromStr for Resolution {
+    type Err = String;
+
+    /// `full` or `half`, as in config files.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "full" => Ok(Self::Full),
+            "half" => Ok(Self::Half),
+            other => Err(format!("unknown resolution '{other}' (full or half)")),
+        }
+    }
 }
 
 /// Everything a run is configured by. Unknown keys in a TOML file are errors.
@@ -55,11 +66,15 @@ impl PipelineConfig {
     /// Reads a TOML file over the defaults.
     ///
     /// # Errors
-    /// When the file cannot be read, is not TOML, or has unknown keys or bad values.
-    pub fn from_toml_file(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    /// [`Error::Config`] naming the file when it cannot be read, is not TOML, or has unknown
+    /// keys or bad values.
+    pub fn from_toml_file(path: &Path) -> Result<Self> {
+        let bad = |reason: String| Error::Config {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        toml::from_str(&text).map_err(|e| bad(e.to_string()))
     }
 
     /// The resolved configuration as TOML (written next to the results).

@@ -1,20 +1,38 @@
 //! PG-SLAM: photo-realistic, geometry-aware RGB-D SLAM of dynamic scenes with Gaussian
-//! splatting — the thin facade that wires the crates into one [`Pipeline`].
+//! splatting — the thin facade that wires the crates into one [`Pipeline`] and one [`run`]
+//! loop. The `pgslam` binary is the `pgslam-cli` crate.
 //!
 //! # Concepts
-//! Per frame (the paper's algorithm, stages not built yet marked):
+//! Per frame (the paper's algorithm, stages not built yet in brackets):
 //! ```text
-//! frame ─▶ track (stage 1, eq. 13) ─▶ [segment foreground] ─▶ map background (§V-A) ─▶ [map foreground] ─▶ keyframe
+//! frame ─▶ predict ─▶ stage 1 (eq. 13) ─▶ [masks, foreground maps, stage 2, flow] ─▶ background mapping (§V) ─▶ record
 //! ```
 //! Built: static background tracking, local-map mapping, alignment of neighbouring local
-//! maps and loop closure. Foreground (humans, items), stage-2 tracking and the optical-flow
-//! constraint come with their issues.
+//! maps and loop closure (`mapping_bg::BackgroundMap`). Foreground (humans, items), stage-2
+//! tracking and the optical-flow constraint come with their issues.
+//!
+//! ```no_run
+//! use pgslam::{Pipeline, PipelineConfig, RunOptions};
+//! # fn f() -> Result<(), Box<dyn std::error::Error>> {
+//! let seq = datasets::Sequence::open("fr1_rpy".as_ref(), &Default::default())?;
+//! let run = pgslam::run(Pipeline::new(PipelineConfig::default())?, &seq, &RunOptions::default(), &mut |_| {})?;
+//! println!("ATE {:?}", run.summary.ate.map(|a| a.rmse_m));
+//! # Ok(()) }
+//! ```
 
 mod backend;
-pub mod config;
-pub mod demo;
+mod config;
+mod error;
+mod output;
 mod pipeline;
+mod run;
 
 pub use backend::Backend;
 pub use config::{PipelineConfig, Resolution};
-pub use pipeline::{FrameReport, Pipeline, StageTimes};
+pub use error::{Error, Result};
+pub use output::{write_config, write_results};
+pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
+pub use run::{
+    ATE_CONVENTION, AteSummary, FrameProgress, LoopSummary, Run, RunOptions, RunSummary, StageMs,
+    run,
+};

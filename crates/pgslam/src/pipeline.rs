@@ -1,16 +1,16 @@
-//! The per-frame loop.
+//! The per-frame loop of PG-SLAM (the paper's algorithm box).
 
 use std::time::Instant;
 
-use eval::Trajectory;
-use mapping_bg::{LocalMap, LoopClosure, align_neighbours, detect_loop};
-use splat_core::{Frame, GaussianCloud, Pose, Rasterizer};
-use tracking::Tracker;
+use datasets::Trajectory;
+use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure};
+use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
+use tracking::CameraTracker;
 
-use crate::{PipelineConfig, Resolution};
+use crate::{PipelineConfig, Resolution, Result};
 
 /// Milliseconds spent per stage, summed over the run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StageTimes {
     /// Tracking (render model view + alignment).
     pub tracking_ms: f64,
@@ -31,17 +31,33 @@ pub struct FrameReport {
     pub mapping_loss: Option<f64>,
 }
 
+/// Keyframe PSNR of the background map, rendered on the run's backend.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct KeyframePsnr {
+    /// Mean over keyframes, dB.
+    pub mean_db: f64,
+    /// Keyframes rendered.
+    pub keyframes: usize,
+}
+
+/// What the background mapping does with a tracked frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum MappingStep {
+    /// Not a keyframe: the map is left alone.
+    Skip,
+    /// A keyframe: densify and optimise (or begin the next local map when far from this one).
+    Keyframe,
+    /// Tracking is lost: begin the next local map here so tracking can resume.
+    Recover,
+}
+
 /// PG-SLAM's pipeline (static background part).
 pub struct Pipeline {
     config: PipelineConfig,
     raster: Box<dyn Rasterizer>,
-    tracker: Tracker,
-    finished_maps: Vec<LocalMap>,
-    map: Option<LocalMap>,
+    tracker: CameraTracker,
+    background: BackgroundMap,
     trajectory: Trajectory,
-    /// Index in `trajectory` of each map's first frame (finished maps, then the active one).
-    map_starts: Vec<usize>,
-    loops: Vec<LoopClosure>,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -53,7 +69,7 @@ impl Pipeline {
     ///
     /// # Errors
     /// When the backend cannot be opened (no GPU adapter for `wgpu`).
-    pub fn new(config: PipelineConfig) -> splat_core::Result<Self> {
+    pub fn new(config: PipelineConfig) -> Result<Self> {
         Ok(Self::with_rasterizer(config, config.backend.open()?))
     }
 
@@ -62,193 +78,134 @@ impl Pipeline {
     pub fn with_rasterizer(config: PipelineConfig, raster: Box<dyn Rasterizer>) -> Self {
         Self {
             raster,
-            tracker: Tracker::new(config.tracking),
+            tracker: CameraTracker::new(config.tracking),
             config,
-            finished_maps: Vec::new(),
-            map: None,
+            background: BackgroundMap::new(),
             trajectory: Trajectory::default(),
-            map_starts: vec![0],
-            loops: Vec::new(),
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
         }
     }
 
-    /// Processes one frame: track, then map the background on keyframes.
+    /// Processes one frame: predict → stage 1 → background mapping → record.
     ///
     /// # Errors
     /// Render errors (invalid frame intrinsics).
-    pub fn process(&mut self, frame: Frame) -> splat_core::Result<FrameReport> {
-        let cfg = self.config;
-        let frame = match cfg.resolution {
+    pub fn process(&mut self, frame: Frame) -> Result<FrameReport> {
+        let frame = match self.config.resolution {
             Resolution::Full => frame,
             Resolution::Half => frame.downscaled(2),
         };
-        let timestamp = frame.timestamp_s;
-        if self.map.as_ref().is_none_or(|m| m.cloud.is_empty()) {
+        if self.background.needs_initialization() {
             return self.initialize(frame);
         }
-        let map = self.map.as_mut().expect("checked above");
+        // Predict (constant velocity) and localise against the background (stage 1, eq. 13).
+        let track = self.localize_stage_one(&frame)?;
+        let index = self.trajectory.len();
+        self.trajectory.push(frame.timestamp_s, track.pose);
+        // The dynamic part plugs in here, at the stage-1 pose: the dynamic masks (which then
+        // restrict stage 1 and the background to static pixels), the foreground maps (§IV),
+        // stage 2 (eq. 14) and the optical-flow constraint (eq. 15–17).
+        let step = self.mapping_step(track.ok);
+        let mapping_loss = self.map_background(frame, track.pose, index, step)?;
+        Ok(FrameReport {
+            pose: track.pose,
+            tracked: track.ok,
+            keyframe: step != MappingStep::Skip,
+            mapping_loss,
+        })
+    }
 
-        // Stage 1: localise against the background (eq. 13).
+    /// Stage 1: the pose of `frame` from the background alone.
+    fn localize_stage_one(&mut self, frame: &Frame) -> Result<tracking::TrackResult> {
         let t = Instant::now();
         let fallback = *self
             .trajectory
             .poses
             .last()
             .expect("a pose per processed frame");
-        // The active local map alone has holes right after it starts; the previous map fills
-        // them until the two are aligned (§V-B).
-        let track = match self.finished_maps.last() {
-            Some(prev) => {
-                let mut both = prev.cloud.clone();
-                both.append(&map.cloud).expect("SH degree 0");
-                self.tracker
-                    .track(self.raster.as_mut(), &both, &frame, fallback)?
-            }
-            None => self
-                .tracker
-                .track(self.raster.as_mut(), &map.cloud, &frame, fallback)?,
-        };
+        let model = self.background.tracking_model();
+        let track = self
+            .tracker
+            .track(self.raster.as_mut(), &model, frame, fallback)?;
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
-        self.trajectory.push(timestamp, track.pose);
+        Ok(track)
+    }
 
-        // Lost for too long: restart mapping here rather than coasting on a stale model.
-        self.failures_in_a_row = if track.ok {
+    /// Decides what the background mapping does with this frame. A failed frame never touches
+    /// the map; after `recover_after` failures in a row the next local map begins.
+    fn mapping_step(&mut self, tracked: bool) -> MappingStep {
+        let cfg = &self.config;
+        self.failures_in_a_row = if tracked {
             0
         } else {
             self.failures_in_a_row + 1
         };
         if cfg.recover_after > 0 && self.failures_in_a_row >= cfg.recover_after {
+            // Lost for too long: restart mapping here rather than coasting on a stale model.
             self.failures_in_a_row = 0;
             self.tracker.reset_motion();
-            let t = Instant::now();
-            let next = LocalMap::new(map.id + 1, frame, track.pose, &cfg.mapping);
-            self.finished_maps.push(std::mem::replace(map, next));
-            self.map_starts.push(self.trajectory.len() - 1);
-            let loss = map.optimize(self.raster.as_mut(), &cfg.mapping)?;
-            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
-            return Ok(FrameReport {
-                pose: track.pose,
-                tracked: false,
-                keyframe: true,
-                mapping_loss: Some(loss),
-            });
+            return MappingStep::Recover;
         }
-
-        // Background mapping on keyframes; a failed frame never touches the map.
         self.since_keyframe += 1;
-        let keyframe = track.ok && self.since_keyframe >= cfg.keyframe_every.max(1);
-        let mut mapping_loss = None;
-        if keyframe {
+        if tracked && self.since_keyframe >= cfg.keyframe_every.max(1) {
             self.since_keyframe = 0;
-            let t = Instant::now();
-            if map.needs_new_map(&track.pose, &cfg.mapping) {
-                self.split(frame, track.pose)?;
-            } else {
-                map.add_keyframe(self.raster.as_mut(), frame, track.pose, &cfg.mapping)?;
-            }
-            let map = self.map.as_mut().expect("split keeps an active map");
-            mapping_loss = Some(map.optimize(self.raster.as_mut(), &cfg.mapping)?);
-            self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
-        }
-        Ok(FrameReport {
-            pose: track.pose,
-            tracked: track.ok,
-            keyframe,
-            mapping_loss,
-        })
-    }
-
-    /// Finishes the active map and starts the next one at `frame`; the finished map is aligned
-    /// to its predecessor (eq. 12), the correction carried to everything after it, and then
-    /// checked for a loop with the older maps.
-    fn split(&mut self, frame: Frame, pose: Pose) -> splat_core::Result<()> {
-        let cfg = self.config.mapping;
-        let active = self
-            .map
-            .as_mut()
-            .expect("a map exists after initialisation");
-        let next = LocalMap::new(active.id + 1, frame, pose, &cfg);
-        let finished = std::mem::replace(active, next);
-        self.finished_maps.push(finished);
-        self.map_starts.push(self.trajectory.len() - 1);
-        let n = self.finished_maps.len() - 1;
-        if n > 0 {
-            let delta = align_neighbours(
-                self.raster.as_mut(),
-                &self.finished_maps[n - 1],
-                &self.finished_maps[n],
-                &cfg.align,
-            )?;
-            self.correct_from(n, &delta);
-        }
-        self.close_loop()
-    }
-
-    /// Applies a correction `world' = c · world` to map `index`, the poses from its start on,
-    /// and — when it is the newest finished map — the active map and the tracker, which
-    /// continue from it.
-    fn correct_from(&mut self, index: usize, c: &Pose) {
-        let newest = index + 1 >= self.map_starts.len() - 1;
-        let end = if newest {
-            self.trajectory.len()
+            MappingStep::Keyframe
         } else {
-            self.map_starts[index + 1]
-        };
-        for p in &mut self.trajectory.poses[self.map_starts[index]..end] {
-            *p = *c * *p;
+            MappingStep::Skip
         }
-        if let Some(m) = self.finished_maps.get_mut(index) {
-            m.transform(c);
+    }
+
+    /// Background mapping (§V): a keyframe densifies the active local map, or begins the next
+    /// one (a split far from the map, or recovery); then the active map is optimised (eq. 11).
+    fn map_background(
+        &mut self,
+        frame: Frame,
+        pose: Pose,
+        index: usize,
+        step: MappingStep,
+    ) -> Result<Option<f64>> {
+        if step == MappingStep::Skip {
+            return Ok(None);
         }
-        if newest {
-            if let Some(active) = self.map.as_mut() {
-                active.transform(c);
+        let cfg = self.config.mapping;
+        let t = Instant::now();
+        let next_map = step == MappingStep::Recover || self.background.needs_new_map(&pose, &cfg);
+        if next_map {
+            let corrections =
+                self.background
+                    .start_next_map(self.raster.as_mut(), frame, pose, index, &cfg)?;
+            for c in &corrections {
+                self.apply(c);
             }
-            self.tracker.correct(c);
+        } else {
+            self.background
+                .add_keyframe(self.raster.as_mut(), frame, pose, &cfg)?;
+        }
+        let loss = self
+            .background
+            .optimize_active(self.raster.as_mut(), &cfg)?;
+        self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(Some(loss))
+    }
+
+    /// Carries a map correction to the trajectory and, when it reaches the latest frame, to
+    /// the tracker's motion model.
+    fn apply(&mut self, c: &Correction) {
+        let end = c.end_frame.unwrap_or(self.trajectory.len());
+        for p in &mut self.trajectory.poses[c.first_frame..end] {
+            *p = c.correction * *p;
+        }
+        if c.end_frame.is_none() {
+            self.tracker.correct(&c.correction);
         }
     }
 
-    /// Loop closure (§V-B) of the newest finished map against the older ones.
-    fn close_loop(&mut self) -> splat_core::Result<()> {
-        let Some(newest) = self.finished_maps.len().checked_sub(1) else {
-            return Ok(());
-        };
-        let m = &self.config.mapping;
-        let Some(lc) = detect_loop(
-            self.raster.as_mut(),
-            &self.finished_maps,
-            newest,
-            &m.loop_closure,
-            &m.align,
-        )?
-        else {
-            return Ok(());
-        };
-        for (i, c) in lc.corrections.iter().enumerate() {
-            self.correct_from(lc.reference + 1 + i, c);
-        }
-        self.loops.push(lc);
-        Ok(())
-    }
-
-    /// The rasterizer's name (`"cpu"`, `"wgpu"`, or a custom one's).
-    pub fn backend_name(&self) -> &'static str {
-        self.raster.name()
-    }
-
-    /// Loops closed so far, in order.
-    pub fn loops(&self) -> &[LoopClosure] {
-        &self.loops
-    }
-
-    /// Starts the active local map from `frame`: at the identity for the first frame (it
-    /// defines the world frame), else at the last pose — when the map is still empty because
-    /// earlier frames had no valid depth.
-    fn initialize(&mut self, frame: Frame) -> splat_core::Result<FrameReport> {
-        let cfg = self.config;
+    /// Starts the background from `frame`: at the identity for the first frame (it defines the
+    /// world frame), else at the last pose — when the map is still empty because earlier
+    /// frames had no valid depth.
+    fn initialize(&mut self, frame: Frame) -> Result<FrameReport> {
         let first = self.trajectory.is_empty();
         let pose = self
             .trajectory
@@ -257,12 +214,11 @@ impl Pipeline {
             .copied()
             .unwrap_or(Pose::IDENTITY);
         let t = Instant::now();
-        let id = self.map.as_ref().map_or(0, |m| m.id);
         let timestamp = frame.timestamp_s;
-        let mut map = LocalMap::new(id, frame, pose, &cfg.mapping);
-        let loss = map.optimize(self.raster.as_mut(), &cfg.mapping)?;
+        let loss =
+            self.background
+                .initialize(self.raster.as_mut(), frame, pose, &self.config.mapping)?;
         self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
-        self.map = Some(map);
         self.tracker.accept(pose);
         self.trajectory.push(timestamp, pose);
         Ok(FrameReport {
@@ -273,6 +229,45 @@ impl Pipeline {
         })
     }
 
+    /// Mean PSNR of the background map rendered at every keyframe against its image, on the
+    /// run's own backend; `None` before the first keyframe.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn keyframe_psnr(&mut self) -> Result<Option<KeyframePsnr>> {
+        let map = self.background();
+        let mut psnrs = Vec::new();
+        for m in self.background.local_maps() {
+            for kf in &m.keyframes {
+                let out = self.raster.render(
+                    &map,
+                    &Camera::from_world_pose(kf.frame.intrinsics, kf.pose),
+                    &RenderOptions::default(),
+                )?;
+                psnrs.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
+            }
+        }
+        Ok((!psnrs.is_empty()).then(|| KeyframePsnr {
+            mean_db: psnrs.iter().sum::<f64>() / psnrs.len() as f64,
+            keyframes: psnrs.len(),
+        }))
+    }
+
+    /// The configuration the pipeline runs with.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// The rasterizer's name (`"cpu"`, `"wgpu"`, or a custom one's).
+    pub fn backend_name(&self) -> &'static str {
+        self.raster.name()
+    }
+
+    /// Loops closed so far, in order.
+    pub fn loops(&self) -> &[LoopClosure] {
+        self.background.loops()
+    }
+
     /// One pose per processed frame, `world_from_camera`, first frame at the identity.
     pub fn trajectory(&self) -> &Trajectory {
         &self.trajectory
@@ -280,16 +275,11 @@ impl Pipeline {
 
     /// All local maps, the Gaussians of each tagged with its id.
     pub fn local_maps(&self) -> impl Iterator<Item = &LocalMap> {
-        self.finished_maps.iter().chain(self.map.as_ref())
+        self.background.local_maps()
     }
 
     /// The background map: every local map's Gaussians together.
     pub fn background(&self) -> GaussianCloud {
-        let mut all = GaussianCloud::new();
-        for m in self.local_maps() {
-            all.append(&m.cloud)
-                .expect("all local maps use SH degree 0");
-        }
-        all
+        self.background.cloud()
     }
 }

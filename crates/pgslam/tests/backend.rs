@@ -4,9 +4,11 @@
 
 #![allow(clippy::unwrap_used)]
 
-use pgslam::{Backend, Pipeline, PipelineConfig, demo::Demo};
+use datasets::FrameSource;
+use pgslam::{Backend, Pipeline, PipelineConfig};
+use synthetic::DemoRoom;
 
-fn run(backend: Backend, demo: &Demo) -> Pipeline {
+fn run(backend: Backend, demo: &DemoRoom) -> Pipeline {
     let mut p = Pipeline::new(PipelineConfig {
         backend,
         ..PipelineConfig::default()
@@ -23,7 +25,7 @@ fn run(backend: Backend, demo: &Demo) -> Pipeline {
 
 #[test]
 fn the_wgpu_backend_follows_the_cpu_backend_on_the_demo() {
-    let demo = Demo::new(12);
+    let demo = DemoRoom::new(12);
     let cpu = run(Backend::Cpu, &demo);
     let gpu = run(Backend::Wgpu, &demo);
     assert_eq!((cpu.backend_name(), gpu.backend_name()), ("cpu", "wgpu"));

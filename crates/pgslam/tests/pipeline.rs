@@ -5,16 +5,17 @@
 
 use std::path::PathBuf;
 
-use eval::datasets::{OpenOptions, Sequence};
-use eval::{Alignment, Association, AteOptions, Delta, RpeComponent, RpeOptions, ate, rpe};
+use datasets::{FrameSource, OpenOptions, Sequence};
+use eval::{AlignmentMode, Association, AteOptions, Delta, RpeComponent, RpeOptions, ate, rpe};
 use glam::{DQuat, DVec3};
-use pgslam::{Pipeline, PipelineConfig, demo::Demo};
+use pgslam::{Pipeline, PipelineConfig};
 use splat_core::Pose;
+use synthetic::DemoRoom;
 
 fn evo_ate() -> AteOptions {
     // evo_ape tum GT EST -a --t_max_diff 0.02
     AteOptions {
-        alignment: Alignment::Se3,
+        alignment: AlignmentMode::Se3,
         association: Association::Nearest,
         max_difference_s: 0.02,
         offset_s: 0.0,
@@ -23,7 +24,7 @@ fn evo_ate() -> AteOptions {
 
 #[test]
 fn the_demo_is_tracked_to_centimetres() {
-    let demo = Demo::new(45);
+    let demo = DemoRoom::new(45);
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for i in 0..demo.len() {
         let r = p.process(demo.frame(i).unwrap()).unwrap();
@@ -86,7 +87,7 @@ fn tracks_the_first_60_real_tum_frames() {
 
 #[test]
 fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
-    let demo = Demo::new(60);
+    let demo = DemoRoom::new(60);
     let mut cfg = PipelineConfig::default();
     cfg.mapping.split_local_maps = true;
     cfg.mapping.new_map_translation_m = 0.1;
@@ -125,7 +126,7 @@ fn two_laps(frames: usize) -> Vec<Pose> {
 
 #[test]
 fn revisiting_an_old_local_map_closes_a_loop() {
-    let demo = Demo::along(two_laps(120));
+    let demo = DemoRoom::along(two_laps(120));
     let run = |loop_closure: bool| {
         let mut cfg = PipelineConfig::default();
         cfg.mapping.split_local_maps = true;
@@ -162,7 +163,7 @@ fn revisiting_an_old_local_map_closes_a_loop() {
 
 #[test]
 fn frames_without_depth_do_not_break_the_pipeline() {
-    let demo = Demo::new(20);
+    let demo = DemoRoom::new(20);
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for i in 0..demo.len() {
         let mut f = demo.frame(i).unwrap();
@@ -182,7 +183,7 @@ fn frames_without_depth_do_not_break_the_pipeline() {
 
 #[test]
 fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
-    let demo = Demo::new(45);
+    let demo = DemoRoom::new(45);
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     let mut rng = fastrand::Rng::with_seed(1);
     let mut failed = 0;
@@ -227,16 +228,16 @@ fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
 
 #[test]
 fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
-    // Data not made by the splat renderer: the triangle rasteriser of eval::synthetic with its
+    // Data not made by the splat renderer: the triangle rasteriser of the synthetic crate with its
     // Kinect-like sensor model, read back through the dataset reader like a recording.
     let dir = std::env::temp_dir().join(format!("pgslam-synth-room-{}", std::process::id()));
-    let cfg = eval::synthetic::SynthConfig {
+    let cfg = synthetic::SynthConfig {
         frames: 45,
         width: 320,
         height: 240,
-        ..eval::synthetic::SynthConfig::default()
+        ..synthetic::SynthConfig::default()
     };
-    eval::synthetic::write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
+    synthetic::write_sequence(&cfg, &dir, &mut |_| {}).unwrap();
     let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
     let mut p = Pipeline::new(PipelineConfig {
         resolution: pgslam::Resolution::Full,
@@ -249,7 +250,7 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     let gt = seq.groundtruth.as_ref().unwrap();
     let a = ate(gt, p.trajectory(), &evo_ate()).unwrap();
     // A camera that stands still scores the path's own spread; tracking must do far better.
-    let mut still = eval::Trajectory::default();
+    let mut still = datasets::Trajectory::default();
     for t in &gt.timestamps {
         still.push(*t, gt.poses[0]);
     }

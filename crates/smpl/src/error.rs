@@ -6,15 +6,15 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{path}: {error}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        error: std::io::Error,
+        source: std::io::Error,
     },
     /// A file's content is not what its format requires.
-    #[error("{path}: {message}")]
+    #[error("{}: {message}", path.display())]
     Format {
         /// The file.
         path: PathBuf,
@@ -27,6 +27,10 @@ pub enum Error {
     /// A fit that could not be carried out.
     #[error("fit: {0}")]
     Fit(String),
+    /// ONNX Runtime or a regressor model could not be loaded.
+    #[cfg(feature = "onnx")]
+    #[error(transparent)]
+    Runtime(#[from] ort_env::Error),
 }
 
 /// Result alias.

@@ -69,6 +69,7 @@ pub struct Fit {
 }
 
 /// Parameter vector ↔ pose.
+#[derive(Clone, Copy)]
 struct Layout {
     joints: usize,
     betas: usize,
@@ -129,6 +130,36 @@ pub fn fit(
     previous: Option<&BodyPose>,
     cfg: &FitConfig,
 ) -> Result<Fit> {
+    check_observations(model, keypoints, points)?;
+    model.kinematics(init)?;
+    let layout = Layout {
+        joints: model.n_joints(),
+        betas: if cfg.fit_betas { model.n_betas } else { 0 },
+    };
+    let stride = (points.len() / cfg.point_samples.max(1)).max(1);
+    let problem = Problem {
+        model,
+        layout,
+        keypoints,
+        cloud: points.iter().step_by(stride).copied().collect(),
+        init,
+        prev: previous.map(|p| layout.pack(p)),
+        cfg,
+    };
+    let mut x = layout.pack(init);
+    let mut mu = 1e-3;
+    let mut iterations = 0;
+    for _ in 0..cfg.iterations {
+        iterations += 1;
+        if !problem.lm_step(&mut x, &mut mu)? {
+            break;
+        }
+    }
+    problem.report(&x, iterations)
+}
+
+/// Rejects fits without observations or with invalid ones.
+fn check_observations(model: &BodyModel, keypoints: &[Keypoint], points: &[DVec3]) -> Result<()> {
     if keypoints.is_empty() && points.is_empty() {
         return Err(Error::Fit(
             "nothing to fit: no keypoints and no points".into(),
@@ -148,25 +179,34 @@ pub fn fit(
     {
         return Err(Error::Fit("non-finite keypoint, weight or point".into()));
     }
-    model.kinematics(init)?;
-    let layout = Layout {
-        joints: model.n_joints(),
-        betas: if cfg.fit_betas { model.n_betas } else { 0 },
-    };
-    let stride = (points.len() / cfg.point_samples.max(1)).max(1);
-    let cloud: Vec<DVec3> = points.iter().step_by(stride).copied().collect();
-    let prev = previous.map(|p| layout.pack(p));
-    let mut x = layout.pack(init);
-    // Nearest-vertex association of the cloud with that vertex's normal, refreshed every
-    // iteration (ICP style). The residual is point-to-plane: vertices are centimetres apart,
-    // so a point-to-point residual would pull the surface towards the vertices.
-    let associate = |x: &[f64]| -> Result<Vec<(u32, DVec3)>> {
-        if cloud.is_empty() {
+    Ok(())
+}
+
+/// One fitting problem: the model, what it is fitted to, and the priors.
+struct Problem<'a> {
+    model: &'a BodyModel,
+    layout: Layout,
+    keypoints: &'a [Keypoint],
+    /// The subsampled point cloud.
+    cloud: Vec<DVec3>,
+    init: &'a BodyPose,
+    /// The previous frame's packed parameters (temporal prior).
+    prev: Option<Vec<f64>>,
+    cfg: &'a FitConfig,
+}
+
+impl Problem<'_> {
+    /// Nearest-vertex association of the cloud with that vertex's normal, refreshed every
+    /// iteration (ICP style). The residual is point-to-plane: vertices are centimetres apart,
+    /// so a point-to-point residual would pull the surface towards the vertices.
+    fn associate(&self, x: &[f64]) -> Result<Vec<(u32, DVec3)>> {
+        if self.cloud.is_empty() {
             return Ok(Vec::new());
         }
-        let posed = model.pose(&layout.unpack(x, &init.betas))?;
-        let normals = vertex_normals(&posed.vertices, &model.faces);
-        Ok(cloud
+        let posed = self.model.pose(&self.layout.unpack(x, &self.init.betas))?;
+        let normals = vertex_normals(&posed.vertices, &self.model.faces);
+        Ok(self
+            .cloud
             .iter()
             .map(|p| {
                 let (mut best, mut d) = (0usize, f64::INFINITY);
@@ -179,24 +219,27 @@ pub fn fit(
                 (best as u32, normals[best])
             })
             .collect())
-    };
-    let residuals = |x: &[f64], pairs: &[(u32, DVec3)]| -> Result<Vec<f64>> {
-        let pose = layout.unpack(x, &init.betas);
-        let kin = model.kinematics(&pose)?;
+    }
+
+    /// Keypoint, point-to-plane, pose-prior, temporal and shape-prior residuals at `x`.
+    fn residuals(&self, x: &[f64], pairs: &[(u32, DVec3)]) -> Result<Vec<f64>> {
+        let cfg = self.cfg;
+        let pose = self.layout.unpack(x, &self.init.betas);
+        let kin = self.model.kinematics(&pose)?;
         let joints = BodyModel::posed_joints(&kin);
-        let mut r = Vec::with_capacity(3 * (keypoints.len() + cloud.len()) + x.len());
-        for k in keypoints {
+        let mut r = Vec::with_capacity(3 * (self.keypoints.len() + self.cloud.len()) + x.len());
+        for k in self.keypoints {
             let s = k.weight.sqrt();
             r.extend(((joints[k.joint] - k.position) * s).to_array());
         }
         let s = cfg.point_weight.sqrt();
-        for (p, (i, n)) in cloud.iter().zip(pairs) {
-            let v = model.posed_vertex(*i as usize, &pose.betas, &kin);
+        for (p, (i, n)) in self.cloud.iter().zip(pairs) {
+            let v = self.model.posed_vertex(*i as usize, &pose.betas, &kin);
             r.push(n.dot(v - *p) * s);
         }
-        let body = 6..6 + 3 * (layout.joints - 1);
+        let body = 6..6 + 3 * (self.layout.joints - 1);
         r.extend(x[body.clone()].iter().map(|t| t * cfg.pose_prior.sqrt()));
-        if let Some(prev) = &prev {
+        if let Some(prev) = &self.prev {
             r.extend(
                 x.iter()
                     .zip(prev)
@@ -206,15 +249,14 @@ pub fn fit(
         }
         r.extend(x[body.end..].iter().map(|b| b * cfg.shape_prior.sqrt()));
         Ok(r)
-    };
-    let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
-    let n = x.len();
-    let mut mu = 1e-3;
-    let mut iterations = 0;
-    for _ in 0..cfg.iterations {
-        iterations += 1;
-        let pairs = associate(&x)?;
-        let r0 = residuals(&x, &pairs)?;
+    }
+
+    /// One Levenberg–Marquardt iteration from `x` with damping `mu`; returns whether it moved.
+    fn lm_step(&self, x: &mut Vec<f64>, mu: &mut f64) -> Result<bool> {
+        let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+        let n = x.len();
+        let pairs = self.associate(x)?;
+        let r0 = self.residuals(x, &pairs)?;
         let c0 = cost(&r0);
         // Central-difference Jacobian: the model is cheap per joint and per sampled vertex.
         let eps = 1e-6;
@@ -222,9 +264,9 @@ pub fn fit(
         for c in 0..n {
             let mut xp = x.clone();
             xp[c] += eps;
-            let rp = residuals(&xp, &pairs)?;
+            let rp = self.residuals(&xp, &pairs)?;
             xp[c] -= 2.0 * eps;
-            let rm = residuals(&xp, &pairs)?;
+            let rm = self.residuals(&xp, &pairs)?;
             for (row, (a, b)) in rp.iter().zip(&rm).enumerate() {
                 jac[(row, c)] = (a - b) / (2.0 * eps);
             }
@@ -235,54 +277,57 @@ pub fn fit(
         for c in 0..n {
             g[(c, 0)] = (0..r0.len()).map(|row| jac[(row, c)] * r0[row]).sum();
         }
-        let mut improved = false;
         for _ in 0..10 {
             let mut damped = h.clone();
             for c in 0..n {
-                damped[(c, c)] += mu * (h[(c, c)] + 1e-9);
+                damped[(c, c)] += *mu * (h[(c, c)] + 1e-9);
             }
             let Ok(llt) = damped.llt(faer::Side::Lower) else {
-                mu *= 10.0;
+                *mu *= 10.0;
                 continue;
             };
             let step = llt.solve(&g);
             let candidate: Vec<f64> = (0..n).map(|c| x[c] - step[(c, 0)]).collect();
-            let c1 = cost(&residuals(&candidate, &pairs)?);
+            let c1 = cost(&self.residuals(&candidate, &pairs)?);
             if c1 < c0 {
                 let change = (0..n).map(|c| step[(c, 0)].abs()).fold(0.0, f64::max);
-                x = candidate;
-                mu = (mu / 3.0).max(1e-9);
-                improved = change > 1e-9;
-                break;
+                *x = candidate;
+                *mu = (*mu / 3.0).max(1e-9);
+                return Ok(change > 1e-9);
             }
-            mu *= 4.0;
+            *mu *= 4.0;
         }
-        if !improved {
-            break;
-        }
+        Ok(false)
     }
-    let pose = layout.unpack(&x, &init.betas);
-    let kin = model.kinematics(&pose)?;
-    let joints = BodyModel::posed_joints(&kin);
-    let rms =
-        |sq: Vec<f64>| (!sq.is_empty()).then(|| (sq.iter().sum::<f64>() / sq.len() as f64).sqrt());
-    let keypoint_rmse_m = rms(keypoints
-        .iter()
-        .map(|k| joints[k.joint].distance_squared(k.position))
-        .collect());
-    let pairs = associate(&x)?;
-    let point_rmse_m = rms(cloud
-        .iter()
-        .zip(&pairs)
-        .map(|(p, (i, n))| {
-            n.dot(model.posed_vertex(*i as usize, &pose.betas, &kin) - *p)
-                .powi(2)
+
+    /// The fitted pose at `x` and its residual errors.
+    fn report(&self, x: &[f64], iterations: usize) -> Result<Fit> {
+        let pose = self.layout.unpack(x, &self.init.betas);
+        let kin = self.model.kinematics(&pose)?;
+        let joints = BodyModel::posed_joints(&kin);
+        let rms = |sq: Vec<f64>| {
+            (!sq.is_empty()).then(|| (sq.iter().sum::<f64>() / sq.len() as f64).sqrt())
+        };
+        let keypoint_rmse_m = rms(self
+            .keypoints
+            .iter()
+            .map(|k| joints[k.joint].distance_squared(k.position))
+            .collect());
+        let pairs = self.associate(x)?;
+        let point_rmse_m = rms(self
+            .cloud
+            .iter()
+            .zip(&pairs)
+            .map(|(p, (i, n))| {
+                n.dot(self.model.posed_vertex(*i as usize, &pose.betas, &kin) - *p)
+                    .powi(2)
+            })
+            .collect());
+        Ok(Fit {
+            pose,
+            keypoint_rmse_m,
+            point_rmse_m,
+            iterations,
         })
-        .collect());
-    Ok(Fit {
-        pose,
-        keypoint_rmse_m,
-        point_rmse_m,
-        iterations,
-    })
+    }
 }

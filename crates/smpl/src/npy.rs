@@ -178,9 +178,9 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
         path: path.to_path_buf(),
         message,
     };
-    let file = std::fs::File::open(path).map_err(|error| Error::Io {
+    let file = std::fs::File::open(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
-        error,
+        source,
     })?;
     let mut zip = zip::ZipArchive::new(file).map_err(|e| fmt(format!("not an .npz (zip): {e}")))?;
     let mut out = BTreeMap::new();
@@ -207,7 +207,7 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>> {
 pub fn write_npz(path: &Path, arrays: &BTreeMap<String, Array>, integer: &[&str]) -> Result<()> {
     let io = |e: std::io::Error| Error::Io {
         path: path.to_path_buf(),
-        error: e,
+        source: e,
     };
     let file = std::fs::File::create(path).map_err(io)?;
     let mut zip = zip::ZipWriter::new(file);

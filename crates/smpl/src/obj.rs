@@ -12,9 +12,9 @@ use crate::{Error, Result};
 /// # Errors
 /// An I/O error naming the file.
 pub fn write_obj(path: &Path, vertices: &[DVec3], faces: &[[u32; 3]]) -> Result<()> {
-    let io = |error| Error::Io {
+    let io = |source| Error::Io {
         path: path.to_path_buf(),
-        error,
+        source,
     };
     let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
     for v in vertices {

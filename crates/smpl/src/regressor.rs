@@ -63,8 +63,7 @@ impl SmplRegressor {
     /// # Errors
     /// A missing model or runtime, or a model off the contract, naming the file.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
-        let session = ort_env::load_session(model, runtime, &["crop"], &OUTPUTS)
-            .map_err(|e| Error::Invalid(e.to_string()))?;
+        let session = ort_env::load_session(model, runtime, &["crop"], &OUTPUTS)?;
         Ok(Self {
             session: Mutex::new(session),
             model: model.to_path_buf(),

@@ -14,11 +14,11 @@ use rayon::prelude::*;
 use crate::{DepthImage, Error, Image, Mask, Result, RgbImage};
 
 /// Weight of the L1 term in L_P. The paper leaves λ open; 0.8 is 3DGS's and Gaussian-SLAM's.
-pub const DEFAULT_LAMBDA_L1: f32 = 0.8;
+pub const DEFAULT_LAMBDA_L1: f64 = 0.8;
 /// λ_P of the paper (§VII-A3): weight of L_P in λ_P·L_P + λ_D·L_D.
-pub const DEFAULT_LAMBDA_P: f32 = 0.6;
+pub const DEFAULT_LAMBDA_P: f64 = 0.6;
 /// λ_D of the paper (§VII-A3): weight of L_D.
-pub const DEFAULT_LAMBDA_D: f32 = 0.4;
+pub const DEFAULT_LAMBDA_D: f64 = 0.4;
 
 const SSIM_C1: f32 = 0.01 * 0.01;
 const SSIM_C2: f32 = 0.03 * 0.03;
@@ -169,14 +169,22 @@ pub fn photometric(
 }
 
 /// Weights of the appearance constraint λ_P·L_P + λ_D·L_D (the paper's loss everywhere).
+///
+/// Weights are configuration values, kept in f64 so the Gauss–Newton tracker uses them as
+/// written; the image kernels round them to f32.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
 pub struct AppearanceWeights {
     /// λ_P.
-    pub lambda_p: f32,
+    pub lambda_p: f64,
     /// λ_D.
-    pub lambda_d: f32,
+    pub lambda_d: f64,
     /// λ inside L_P.
-    pub lambda_l1: f32,
+    pub lambda_l1: f64,
 }
 
 impl Default for AppearanceWeights {
@@ -222,19 +230,21 @@ pub fn appearance(
     observed_depth: &DepthImage,
     w: AppearanceWeights,
 ) -> Result<AppearanceLoss> {
-    let lp = photometric(color, observed_rgb, w.lambda_l1, None)?;
+    let lp = photometric(color, observed_rgb, w.lambda_l1 as f32, None)?;
     let ld = depth_l1(depth, observed_depth, None)?;
+    let (lambda_p, lambda_d) = (w.lambda_p as f32, w.lambda_d as f32);
     let mut v_color = lp.grad;
     for g in v_color.as_mut_slice() {
-        g.iter_mut().for_each(|c| *c *= w.lambda_p);
+        g.iter_mut().for_each(|c| *c *= lambda_p);
     }
     let mut v_depth = ld.grad;
     v_depth
         .as_mut_slice()
         .iter_mut()
-        .for_each(|g| *g *= w.lambda_d);
+        .for_each(|g| *g *= lambda_d);
     Ok(AppearanceLoss {
-        value: f64::from(w.lambda_p) * lp.value + f64::from(w.lambda_d) * ld.value,
+        // The f32 weights the gradients used, so the value is the loss they descend.
+        value: f64::from(lambda_p) * lp.value + f64::from(lambda_d) * ld.value,
         v_color,
         v_depth,
     })
@@ -493,7 +503,7 @@ mod tests {
         let o = Image::new(12, 10, 2.5f32);
         let w = AppearanceWeights::default();
         let a = appearance(&x, &d, &y, &o, w).unwrap();
-        let lp = photometric(&x, &y, w.lambda_l1, None).unwrap();
+        let lp = photometric(&x, &y, w.lambda_l1 as f32, None).unwrap();
         let ld = depth_l1(&d, &o, None).unwrap();
         assert!((a.value - (0.6 * lp.value + 0.4 * ld.value)).abs() < 1e-6);
         assert!((a.v_depth.as_slice()[0] - 0.4 * ld.grad.as_slice()[0]).abs() < 1e-9);

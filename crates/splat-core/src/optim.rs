@@ -157,8 +157,14 @@ pub enum Group {
     ShDc,
 }
 
-/// Learning rate per group; `None` freezes the group.
+/// Learning rate per group; `None` freezes the group (in a config file, leave the key out to
+/// keep the default rate, or set it to 0 to freeze the group).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields, default)
+)]
 pub struct GroupRates {
     /// Centres, metres per step.
     pub means: Option<f32>,

@@ -338,33 +338,123 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
     let region = check_inputs(cloud, camera, opts)?;
     let cam = ProjCamera::new(camera, opts.near_m, opts.far_m, opts.min_alpha);
     let grid = TileGrid::new(region);
+    let (splats, footprints) = project_all(&cam, cloud, region, opts.min_alpha);
+    let depths: Vec<f32> = splats.iter().map(|s| s.depth).collect();
+    let selection = Selection {
+        region,
+        mask: opts.mask,
+    };
+    let bins = bin(
+        &grid,
+        &footprints,
+        &depths,
+        selection.active_tiles(&grid).as_deref(),
+    );
+    let blended = blend_tiles(&grid, &bins, &splats, &footprints, &selection, opts);
 
-    let (splats, footprints): (Vec<Splat>, Vec<Footprint>) = (0..cloud.len())
+    // Tile-major → row-major images of the region; unselected pixels stay zero.
+    let selected = |j: usize| {
+        let (x, y) = grid.origin(j / TILE_PIXELS);
+        let p = j % TILE_PIXELS;
+        selection.contains(x + (p % TILE) as i32, y + (p / TILE) as i32)
+    };
+    let alpha = gather(&grid, 0.0, |j| {
+        selected(j).then(|| 1.0 - blended.t_final[j])
+    });
+    let depth_img = gather(&grid, 0.0, |j| selected(j).then(|| blended.depth[j]));
+    let color_img = gather(&grid, [0.0; 3], |j| selected(j).then(|| blended.color[j]));
+    let contributors = (opts.top_k > 0).then(|| blended.contributors(&grid, region, opts.top_k));
+
+    let visible = footprints.iter().filter(|f| !f.is_empty()).count();
+    Ok(Render {
+        color: color_img,
+        depth: depth_img,
+        alpha,
+        contributors,
+        stats: RenderStats {
+            visible,
+            intersections: bins.ids.len(),
+            fragments: blended.fragments,
+        },
+        state: ViewState::Cpu(Box::new(ForwardState {
+            cam,
+            grid,
+            background: opts.background,
+            n_gaussians: cloud.len(),
+            splats,
+            footprints,
+            bins,
+            t_final: blended.t_final,
+            last: blended.last,
+        })),
+    })
+}
+
+/// Stage 1 of [`render`]: every Gaussian's splat and footprint (empty when culled).
+fn project_all(
+    cam: &ProjCamera,
+    cloud: &GaussianCloud,
+    region: PixelRect,
+    min_alpha: f32,
+) -> (Vec<Splat>, Vec<Footprint>) {
+    (0..cloud.len())
         .into_par_iter()
         .map(|i| {
-            project_index(&cam, cloud, i).map_or((Splat::default(), Footprint::EMPTY), |p| {
-                (p.splat, footprint(&p, region, opts.min_alpha))
+            project_index(cam, cloud, i).map_or((Splat::default(), Footprint::EMPTY), |p| {
+                (p.splat, footprint(&p, region, min_alpha))
             })
         })
-        .unzip();
-    let depths: Vec<f32> = splats.iter().map(|s| s.depth).collect();
+        .unzip()
+}
 
-    let pixel_selected = |x: i32, y: i32| {
-        let inside = x < (region.x + region.width) as i32 && y < (region.y + region.height) as i32;
-        inside && opts.mask.is_none_or(|m| *m.get(x as u32, y as u32))
-    };
-    let active: Option<Vec<bool>> = opts.mask.map(|_| {
-        (0..grid.len())
-            .into_par_iter()
-            .map(|t| {
-                let (ox, oy) = grid.origin(t);
-                (0..TILE_PIXELS)
-                    .any(|p| pixel_selected(ox + (p % TILE) as i32, oy + (p / TILE) as i32))
-            })
-            .collect()
-    });
-    let bins = bin(&grid, &footprints, &depths, active.as_deref());
+/// The pixels a render computes: those of the region the mask (if any) selects.
+struct Selection<'a> {
+    region: PixelRect,
+    mask: Option<&'a Mask>,
+}
 
+impl Selection<'_> {
+    fn contains(&self, x: i32, y: i32) -> bool {
+        let r = self.region;
+        let inside = x < (r.x + r.width) as i32 && y < (r.y + r.height) as i32;
+        inside && self.mask.is_none_or(|m| *m.get(x as u32, y as u32))
+    }
+
+    /// With a mask, whether each tile has a selected pixel (tiles without get no keys).
+    fn active_tiles(&self, grid: &TileGrid) -> Option<Vec<bool>> {
+        self.mask.map(|_| {
+            (0..grid.len())
+                .into_par_iter()
+                .map(|t| {
+                    let (ox, oy) = grid.origin(t);
+                    (0..TILE_PIXELS)
+                        .any(|p| self.contains(ox + (p % TILE) as i32, oy + (p / TILE) as i32))
+                })
+                .collect()
+        })
+    }
+}
+
+/// Stage 2 of [`render`]: the per-pixel results of blending every tile, tile-major.
+struct Blended {
+    color: Vec<[f32; 3]>,
+    depth: Vec<f32>,
+    t_final: Vec<f32>,
+    last: Vec<u32>,
+    top_ids: Vec<u32>,
+    top_w: Vec<f32>,
+    fragments: u64,
+}
+
+/// Blends the binned splats of every tile in parallel (eq. 2).
+fn blend_tiles(
+    grid: &TileGrid,
+    bins: &Bins,
+    splats: &[Splat],
+    footprints: &[Footprint],
+    selection: &Selection<'_>,
+    opts: &RenderOptions,
+) -> Blended {
     let n_tiles = grid.len();
     let k = opts.top_k;
     let mut color = vec![[0.0f32; 3]; n_tiles * TILE_PIXELS];
@@ -400,8 +490,9 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
             |(t, ((((color, depth), t_out), last_out), (ids_out, w_out)))| {
                 let origin = grid.origin(t);
                 let (start, end) = bins.ranges[t];
-                let mut st =
-                    TileState::new(|c, r| pixel_selected(origin.0 + c as i32, origin.1 + r as i32));
+                let mut st = TileState::new(|c, r| {
+                    selection.contains(origin.0 + c as i32, origin.1 + r as i32)
+                });
                 if st.n_alive == 0 {
                     return 0;
                 }
@@ -414,8 +505,8 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
                     &mut st,
                     origin,
                     &bins.ids[start..end],
-                    &splats,
-                    &footprints,
+                    splats,
+                    footprints,
                     opts.min_alpha,
                     top,
                 );
@@ -434,24 +525,27 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
         .sum();
     drop(top_ids_chunks);
     drop(top_w_chunks);
+    Blended {
+        color,
+        depth,
+        t_final,
+        last,
+        top_ids,
+        top_w,
+        fragments,
+    }
+}
 
-    // Tile-major → row-major images of the region; unselected pixels stay zero.
-    let selected = |j: usize| {
-        let (x, y) = grid.origin(j / TILE_PIXELS);
-        let p = j % TILE_PIXELS;
-        pixel_selected(x + (p % TILE) as i32, y + (p / TILE) as i32)
-    };
-    let alpha = gather(&grid, 0.0, |j| selected(j).then(|| 1.0 - t_final[j]));
-    let depth_img = gather(&grid, 0.0, |j| selected(j).then(|| depth[j]));
-    let color_img = gather(&grid, [0.0; 3], |j| selected(j).then(|| color[j]));
-    let contributors = (k > 0).then(|| {
+impl Blended {
+    /// The top-K contributors of every region pixel, row-major.
+    fn contributors(&self, grid: &TileGrid, region: PixelRect, k: usize) -> Contributors {
         let n = region.width as usize * region.height as usize;
         let mut ids = vec![u32::MAX; n * k];
         let mut weights = vec![0.0; n * k];
         for i in 0..n {
-            if let Some(j) = tile_major_index(&grid, i) {
-                ids[i * k..(i + 1) * k].copy_from_slice(&top_ids[j * k..(j + 1) * k]);
-                weights[i * k..(i + 1) * k].copy_from_slice(&top_w[j * k..(j + 1) * k]);
+            if let Some(j) = tile_major_index(grid, i) {
+                ids[i * k..(i + 1) * k].copy_from_slice(&self.top_ids[j * k..(j + 1) * k]);
+                weights[i * k..(i + 1) * k].copy_from_slice(&self.top_w[j * k..(j + 1) * k]);
             }
         }
         Contributors {
@@ -460,31 +554,7 @@ pub fn render(cloud: &GaussianCloud, camera: &Camera, opts: &RenderOptions) -> R
             weights,
             width: region.width,
         }
-    });
-
-    let visible = footprints.iter().filter(|f| !f.is_empty()).count();
-    Ok(Render {
-        color: color_img,
-        depth: depth_img,
-        alpha,
-        contributors,
-        stats: RenderStats {
-            visible,
-            intersections: bins.ids.len(),
-            fragments,
-        },
-        state: ViewState::Cpu(Box::new(ForwardState {
-            cam,
-            grid,
-            background: opts.background,
-            n_gaussians: cloud.len(),
-            splats,
-            footprints,
-            bins,
-            t_final,
-            last,
-        })),
-    })
+    }
 }
 
 /// A region-sized image whose pixel `i` is `f(tile-major index of i)`, or `zero` for `None`.

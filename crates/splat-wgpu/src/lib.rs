@@ -1,4 +1,4 @@
-//! GPU backend of the pgslam Gaussian rasterizer: WGSL compute kernels (in the workspace's
+//! GPU backend of the pgslam Gaussian rasterizer: WGSL compute kernels (in this crate's
 //! `shaders/`) run through wgpu, checked against splat-core, the CPU oracle.
 //!
 //! [`GpuRasterizer`] implements [`splat_core::Rasterizer`], so mapping and tracking run on

@@ -11,6 +11,7 @@ use splat_core::{
     Render, RenderOptions, Twist,
 };
 
+use crate::bin::Bins;
 use crate::bytes::{from_f32, from_u32, to_f32, to_u32};
 use crate::pool::{Pool, READBACK, STORAGE, UNIFORM};
 use crate::project::{WORKGROUP, camera_uniform};
@@ -35,6 +36,26 @@ pub(crate) struct LastView {
     camera_uniform: Vec<u8>,
     values: wgpu::Buffer,
     ranges: wgpu::Buffer,
+}
+
+/// What the first submission of a render leaves on the device, and the counts it read back.
+struct Projected {
+    n: u32,
+    splats: wgpu::Buffer,
+    grid: wgpu::Buffer,
+    active: wgpu::Buffer,
+    offsets: wgpu::Buffer,
+    intersections: u32,
+    visible: u32,
+}
+
+/// The bytes the second submission of a render reads back.
+struct Blended {
+    color_alpha: Vec<u8>,
+    depth: Vec<u8>,
+    counters: Vec<u8>,
+    top_ids: Vec<u8>,
+    top_weights: Vec<u8>,
 }
 
 /// The GPU rasterizer: forward and backward kernels with buffers that persist across calls.
@@ -104,12 +125,61 @@ impl GpuRasterizer {
         let region = splat_core::render::check_inputs(cloud, camera, opts)?;
         self.last = None;
         let n = cloud.len();
-        let (tiles_x, tiles_y) = (region.width.div_ceil(TILE), region.height.div_ceil(TILE));
+        let tiles = (region.width.div_ceil(TILE), region.height.div_ceil(TILE));
         let uniform = camera_uniform(camera, opts, region, n);
+        let projected = self.project_and_count(cloud, opts, region, tiles, &uniform)?;
+        let (bins, out) = self.blend(&projected, camera, opts, region, tiles)?;
+        let (w, h) = (region.width, region.height);
+        let ca = to_f32(&out.color_alpha);
+        let color = Image::from_vec(
+            w,
+            h,
+            ca.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
+        )?;
+        let alpha = Image::from_vec(w, h, ca.chunks_exact(4).map(|c| c[3]).collect())?;
+        let depth = Image::from_vec(w, h, to_f32(&out.depth))?;
+        let k = opts.top_k;
+        let contributors = (k > 0)
+            .then(|| Contributors::new(k, w, to_u32(&out.top_ids), to_f32(&out.top_weights)))
+            .transpose()?;
+        let tag = NEXT_TAG.fetch_add(1, Ordering::Relaxed);
+        self.last = Some(LastView {
+            tag,
+            n,
+            region,
+            tiles,
+            camera_uniform: uniform,
+            values: bins.values,
+            ranges: bins.ranges,
+        });
+        let stats = RenderStats {
+            visible: projected.visible as usize,
+            intersections: projected.intersections as usize,
+            fragments: u64::from(to_u32(&out.counters)[0]),
+        };
+        Ok(Render::from_backend(
+            color,
+            depth,
+            alpha,
+            contributors,
+            stats,
+            tag,
+        )?)
+    }
 
-        // Submission 1: projection and tile counts, then the number of intersections.
+    /// Submission 1 of a render: projection and tile counts, read back as the number of
+    /// intersections (which sizes the sort) and of visible Gaussians.
+    fn project_and_count(
+        &mut self,
+        cloud: &GaussianCloud,
+        opts: &RenderOptions,
+        region: PixelRect,
+        (tiles_x, tiles_y): (u32, u32),
+        uniform: &[u8],
+    ) -> Result<Projected, Error> {
+        let n = cloud.len();
         let mut enc = self.encoder();
-        let splats = self.encode_projection(&mut enc, cloud, &uniform)?;
+        let splats = self.encode_projection(&mut enc, cloud, uniform)?;
         let grid = self.upload(
             ("grid", 0),
             &from_u32(&[
@@ -138,16 +208,33 @@ impl GpuRasterizer {
             &staging,
             &[(&offsets, 4 * n as u64, 4), (&stats, 0, 4)],
         )?;
-        let (total, visible) = (to_u32(&counted[0])[0], to_u32(&counted[1])[0]);
+        Ok(Projected {
+            n: n as u32,
+            splats,
+            grid,
+            active,
+            offsets,
+            intersections: to_u32(&counted[0])[0],
+            visible: to_u32(&counted[1])[0],
+        })
+    }
 
-        // Submission 2: keys, sort, ranges, blending, then the images.
+    /// Submission 2 of a render: keys, sort, tile ranges and blending, read back as images.
+    fn blend(
+        &mut self,
+        p: &Projected,
+        camera: &Camera,
+        opts: &RenderOptions,
+        region: PixelRect,
+        (tiles_x, tiles_y): (u32, u32),
+    ) -> Result<(Bins, Blended), Error> {
         let mut enc = self.encoder();
         let bins = self.encode_bins(
             &mut enc,
-            (&grid, &active),
-            &splats,
-            &offsets,
-            (n as u32, total, tiles_x * tiles_y),
+            (&p.grid, &p.active),
+            &p.splats,
+            &p.offsets,
+            (p.n, p.intersections, tiles_x * tiles_y),
         )?;
         let k = opts.top_k as u32;
         let width = camera.intrinsics.width;
@@ -190,7 +277,7 @@ impl GpuRasterizer {
             &self.gpu.kernels.rasterize,
             &[
                 (0, &params),
-                (1, &splats),
+                (1, &p.splats),
                 (2, &bins.values),
                 (3, &bins.ranges),
                 (4, &mask),
@@ -205,52 +292,29 @@ impl GpuRasterizer {
             (tiles_x, tiles_y),
         );
         let staging = self.buffer(("staging", 0), 24 * px + 2 * top_bytes + 4, READBACK)?;
-        let out = self.gpu.read(
-            enc,
-            &staging,
-            &[
-                (&color_alpha, 0, 16 * px),
-                (&depth, 0, 4 * px),
-                (&counters, 0, 4),
-                (&top_ids, 0, top_bytes),
-                (&top_weights, 0, top_bytes),
-            ],
-        )?;
-        let ca = to_f32(&out[0]);
-        let (w, h) = (region.width, region.height);
-        let color = Image::from_vec(
-            w,
-            h,
-            ca.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
-        )?;
-        let alpha = Image::from_vec(w, h, ca.chunks_exact(4).map(|c| c[3]).collect())?;
-        let depth = Image::from_vec(w, h, to_f32(&out[1]))?;
-        let contributors = (k > 0)
-            .then(|| Contributors::new(k as usize, w, to_u32(&out[3]), to_f32(&out[4])))
-            .transpose()?;
-        let tag = NEXT_TAG.fetch_add(1, Ordering::Relaxed);
-        self.last = Some(LastView {
-            tag,
-            n,
-            region,
-            tiles: (tiles_x, tiles_y),
-            camera_uniform: uniform,
-            values: bins.values,
-            ranges: bins.ranges,
-        });
-        let stats = RenderStats {
-            visible: visible as usize,
-            intersections: total as usize,
-            fragments: u64::from(to_u32(&out[2])[0]),
+        let mut out = self
+            .gpu
+            .read(
+                enc,
+                &staging,
+                &[
+                    (&color_alpha, 0, 16 * px),
+                    (&depth, 0, 4 * px),
+                    (&counters, 0, 4),
+                    (&top_ids, 0, top_bytes),
+                    (&top_weights, 0, top_bytes),
+                ],
+            )?
+            .into_iter();
+        let mut next = || out.next().expect("one readback per buffer");
+        let blended = Blended {
+            color_alpha: next(),
+            depth: next(),
+            counters: next(),
+            top_ids: next(),
+            top_weights: next(),
         };
-        Ok(Render::from_backend(
-            color,
-            depth,
-            alpha,
-            contributors,
-            stats,
-            tag,
-        )?)
+        Ok((bins, blended))
     }
 
     fn backward_pass(

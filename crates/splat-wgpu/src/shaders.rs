@@ -1,10 +1,10 @@
-//! The WGSL sources, embedded at build time from the workspace's `shaders/`. A kernel file
+//! The WGSL sources in this crate's `shaders/`, embedded at build time. A kernel file
 //! names the shared files it needs; each constant here is one complete module (shared parts
 //! first), and the backward rasterizer comes in two variants, one per accumulation method.
 
 macro_rules! module {
     ($($file:literal),+ $(,)?) => {
-        concat!($(include_str!(concat!("../../../shaders/", $file)), "\n"),+)
+        concat!($(include_str!(concat!("../shaders/", $file)), "\n"),+)
     };
 }
 

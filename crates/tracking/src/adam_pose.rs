@@ -16,12 +16,8 @@ pub struct AdamPoseConfig {
     pub lr_translation: f32,
     /// See `lr_translation`.
     pub lr_rotation: f32,
-    /// Weight of L_P (paper λ_P).
-    pub lambda_p: f32,
-    /// Weight of L_D (paper λ_D).
-    pub lambda_d: f32,
-    /// λ of L_P = λ·L1 + (1 − λ)(1 − SSIM).
-    pub lambda_l1: f32,
+    /// λ_P, λ_D and the L1 weight inside L_P (`weights`).
+    pub weights: AppearanceWeights,
 }
 
 impl Default for AdamPoseConfig {
@@ -30,9 +26,7 @@ impl Default for AdamPoseConfig {
             iterations: 100,
             lr_translation: 1e-3,
             lr_rotation: 1e-3,
-            lambda_p: 0.6,
-            lambda_d: 0.4,
-            lambda_l1: 0.8,
+            weights: AppearanceWeights::default(),
         }
     }
 }
@@ -64,12 +58,13 @@ pub fn adam_localize(
             camera_from_world,
         };
         let out = raster.render(cloud, &cam, &RenderOptions::default())?;
-        let weights = AppearanceWeights {
-            lambda_p: cfg.lambda_p,
-            lambda_d: cfg.lambda_d,
-            lambda_l1: cfg.lambda_l1,
-        };
-        let l = appearance(&out.color, &out.depth, &frame.rgb, &frame.depth, weights)?;
+        let l = appearance(
+            &out.color,
+            &out.depth,
+            &frame.rgb,
+            &frame.depth,
+            cfg.weights,
+        )?;
         loss = l.value;
         let g = raster.backward(&out, cloud, &l.grads())?;
         // Adam on a twist that is reset to zero after every step: the gradient is exact for

@@ -11,6 +11,7 @@
 
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
+use splat_core::loss::AppearanceWeights;
 use splat_core::{Pose, Twist};
 
 use crate::pyramid::{Bilinear, Level};
@@ -73,10 +74,8 @@ pub trait ResidualTerm: Sync {
 /// The appearance constraint of eq. 13 as residuals: λ_P·photometric + λ_D·depth.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PhotometricDepthTerm {
-    /// Weight of the photometric residuals (paper λ_P).
-    pub lambda_p: f64,
-    /// Weight of the depth residuals (paper λ_D).
-    pub lambda_d: f64,
+    /// λ_P weights the photometric residuals, λ_D the depth residuals.
+    pub weights: AppearanceWeights,
     /// Noise scale σ of the photometric residual (luminance units).
     pub huber_intensity: f64,
     /// Noise scale σ of the depth residual, metres at 1 m (scaled by depth², the Kinect noise).
@@ -88,8 +87,7 @@ pub struct PhotometricDepthTerm {
 impl Default for PhotometricDepthTerm {
     fn default() -> Self {
         Self {
-            lambda_p: 0.6,
-            lambda_d: 0.4,
+            weights: AppearanceWeights::default(),
             huber_intensity: 0.04,
             huber_depth_m: 0.02,
             stride: 1,
@@ -162,8 +160,12 @@ impl ResidualTerm for PhotometricDepthTerm {
                         let si = self.huber_intensity;
                         let r_i = f64::from(i_m - *obs.intensity.get(x, y)) / si;
                         let (wi, ci) = huber(r_i, HUBER_K);
-                        eq.add(&jac((du * gx + dv * gy) / si), r_i, self.lambda_p * wi);
-                        eq.cost += self.lambda_p * ci;
+                        eq.add(
+                            &jac((du * gx + dv * gy) / si),
+                            r_i,
+                            self.weights.lambda_p * wi,
+                        );
+                        eq.cost += self.weights.lambda_p * ci;
                         // Depth: D_m(π(p)) − p_z, its noise growing with depth².
                         let dgx = f64::from(at.sample(&model.depth_grad_x));
                         let dgy = f64::from(at.sample(&model.depth_grad_y));
@@ -171,8 +173,8 @@ impl ResidualTerm for PhotometricDepthTerm {
                         let r_d = (f64::from(d_m) - p.z) / sigma;
                         let (wd, cd) = huber(r_d, HUBER_K);
                         let gd = (du * dgx + dv * dgy - DVec3::Z) / sigma;
-                        eq.add(&jac(gd), r_d, self.lambda_d * wd);
-                        eq.cost += self.lambda_d * cd;
+                        eq.add(&jac(gd), r_d, self.weights.lambda_d * wd);
+                        eq.cost += self.weights.lambda_d * cd;
                     }
                 }
                 eq

@@ -21,6 +21,7 @@ mod adam_pose;
 mod align;
 pub mod pyramid;
 
+use splat_core::loss::AppearanceWeights;
 use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
 
 pub use adam_pose::{AdamPoseConfig, adam_localize};
@@ -36,10 +37,9 @@ pub struct TrackingConfig {
     pub pyramid_levels: usize,
     /// Solver stopping rules.
     pub solver: SolverConfig,
-    /// Weight of the photometric residuals (paper λ_P).
-    pub lambda_p: f64,
-    /// Weight of the depth residuals (paper λ_D).
-    pub lambda_d: f64,
+    /// λ_P weights the photometric residuals and λ_D the depth residuals (`[tracking.weights]`;
+    /// the L1 weight inside L_P is for the Adam path only).
+    pub weights: AppearanceWeights,
     /// Huber threshold of the photometric residual, luminance.
     pub huber_intensity: f64,
     /// Huber threshold of the depth residual, metres at 1 m.
@@ -56,13 +56,11 @@ impl Default for TrackingConfig {
         Self {
             pyramid_levels: 3,
             solver: SolverConfig::default(),
-            lambda_p: 0.6,
-            lambda_d: 0.4,
-            // Chosen on fr1_rpy head (ATE 3.8 → 3.0 cm going from 0.04 to 0.02; 0.01 gave 3.0).
+            weights: AppearanceWeights::default(),
+            // Measured choices: docs/tuning.md.
             huber_intensity: 0.02,
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
-            // fr1_rpy head: robust inlier ratios 0.19–0.69 (median 0.42) on real frames.
             min_inlier_ratio: 0.1,
         }
     }
@@ -81,14 +79,14 @@ pub struct TrackResult {
 
 /// Constant-velocity pose prediction (as ORB-SLAM2) and stage-1 localisation.
 #[derive(Clone, Debug, Default)]
-pub struct Tracker {
+pub struct CameraTracker {
     /// Configuration.
     pub config: TrackingConfig,
     last: Option<Pose>,
     velocity: Option<Pose>,
 }
 
-impl Tracker {
+impl CameraTracker {
     /// A tracker with no history.
     pub fn new(config: TrackingConfig) -> Self {
         Self {
@@ -152,8 +150,7 @@ impl Tracker {
             levels,
         )?;
         let term = PhotometricDepthTerm {
-            lambda_p: cfg.lambda_p,
-            lambda_d: cfg.lambda_d,
+            weights: cfg.weights,
             huber_intensity: cfg.huber_intensity,
             huber_depth_m: cfg.huber_depth_m,
             stride: 1,

@@ -7,7 +7,7 @@ use splat_core::{
     Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
     Twist, render,
 };
-use tracking::{Tracker, TrackingConfig};
+use tracking::{CameraTracker, TrackingConfig};
 
 /// Two planes (a wall and a step) of overlapping Gaussians with a procedural texture.
 /// Centres are jittered ±1 cm in depth: exactly coplanar overlapping splats change their
@@ -53,7 +53,7 @@ fn recovers_a_perturbed_pose() {
     let truth = Pose::try_new(DQuat::from_rotation_y(0.02), DVec3::new(0.05, -0.02, 0.1)).unwrap();
     let frame = observe(&cloud, k, truth);
     let start = truth.perturbed(Twist::from_array([0.02, -0.015, 0.03, 0.01, -0.015, 0.008]));
-    let mut tracker = Tracker::new(TrackingConfig::default());
+    let mut tracker = CameraTracker::new(TrackingConfig::default());
     let r = tracker
         .track(&mut CpuRasterizer, &cloud, &frame, start)
         .unwrap();
@@ -72,7 +72,7 @@ fn recovers_a_perturbed_pose() {
 
 #[test]
 fn constant_velocity_extrapolates_the_last_motion() {
-    let mut t = Tracker::new(TrackingConfig::default());
+    let mut t = CameraTracker::new(TrackingConfig::default());
     assert!(t.predict().is_none());
     let a = Pose::IDENTITY;
     let b = Pose::exp(Twist::from_array([0.1, 0.0, 0.0, 0.0, 0.05, 0.0]));

@@ -2,13 +2,13 @@
 
 use std::path::PathBuf;
 
-use eval::datasets::{OpenOptions, Sequence};
-use eval::synthetic::{Preset, SynthConfig, write_sequence};
+use datasets::{OpenOptions, Sequence};
+use synthetic::{ScenePreset, SynthConfig, write_sequence};
 
 /// A `frames`-long `preset` sequence of `width`×`height` written to a temporary folder named
 /// after `name`, and opened.
 pub fn synthetic(
-    preset: Preset,
+    preset: ScenePreset,
     frames: usize,
     (width, height): (u32, u32),
     name: &str,

@@ -1,6 +1,11 @@
-//! Synthetic dynamic RGB-D sequences with full ground truth: camera, rigid items, OpenBody
-//! humans, instance masks and exact optical flow, rendered by an independent triangle
-//! rasteriser and passed through a Kinect-like sensor model. Driven by `cargo xtask synth`.
+//! Synthetic RGB-D sequences for pgslam, the one home of every generated scene.
+//!
+//! - **Dynamic scenes with full ground truth** ([`ScenePreset`], [`write_sequence`]): camera,
+//!   rigid items, OpenBody humans, instance masks and exact optical flow, rendered by an
+//!   independent triangle rasteriser and passed through a Kinect-like sensor model. Driven by
+//!   `cargo xtask synth`.
+//! - **The built-in demo** ([`DemoRoom`]): the room of Gaussians that `pgslam run` tracks when
+//!   no sequence is given, a [`datasets::FrameSource`].
 //!
 //! ```text
 //! Scene (room, items, humans, camera path) ─ state(t) ─ rasterize ─ exact depth, colour, ids, hits
@@ -8,14 +13,20 @@
 //! exact ─ SensorModel ─ TUM-layout files (+ masks, flow, objects, humans, camera.json/toml)
 //! ```
 
+mod demo;
+mod error;
 mod raster;
 mod scene;
 mod sensor;
 mod texture;
 mod write;
 
+pub use demo::DemoRoom;
+pub use error::{Error, Result};
 pub use raster::{Hit, Raster, Surface, rasterize};
-pub use scene::{CameraMotion, CameraPath, Human, Item, ItemMotion, Mesh, Preset, Scene, Walk};
+pub use scene::{
+    CameraMotion, CameraPath, Human, Item, ItemMotion, Mesh, Scene, ScenePreset, Walk,
+};
 pub use sensor::SensorModel;
 pub use texture::SolidTexture;
 pub use write::{SynthConfig, SynthSummary, write_sequence};

@@ -2,7 +2,7 @@
 //! JSON schema (plus `"adapter"`) so numbers from a real GPU sit beside the CPU's:
 //!
 //! ```text
-//! cargo run --release -p splat-wgpu --example raster_bench -- --width 640 --height 480 --gaussians 200000 --json
+//! cargo run --release -p splat-wgpu --example gpu_raster_bench -- --width 640 --height 480 --gaussians 200000 --json
 //! ```
 //! Times include the readbacks (images after the forward, gradients after the backward). On
 //! lavapipe only correctness counts, never these times.

@@ -5,9 +5,9 @@
 
 use std::path::Path;
 
-use eval::synthetic::{Preset, Scene, SynthConfig, write_sequence};
 use glam::DVec3;
 use splat_core::Intrinsics;
+use synthetic::{Scene, ScenePreset, SynthConfig, write_sequence};
 
 fn camera() -> Intrinsics {
     SynthConfig {
@@ -20,12 +20,7 @@ fn camera() -> Intrinsics {
 }
 
 /// Back-projects pixel `i` with its exact depth into the world frame of state `s`.
-fn world_point(
-    k: &Intrinsics,
-    s: &eval::synthetic::State,
-    r: &eval::synthetic::Raster,
-    i: usize,
-) -> DVec3 {
+fn world_point(k: &Intrinsics, s: &synthetic::State, r: &synthetic::Raster, i: usize) -> DVec3 {
     let (x, y, z) = ((i % r.width) as f64, (i / r.width) as f64, r.depth[i]);
     let p = DVec3::new(
         (x - f64::from(k.cx)) / f64::from(k.fx) * z,
@@ -35,7 +30,7 @@ fn world_point(
     s.camera.transform_point(p)
 }
 
-fn project(k: &Intrinsics, s: &eval::synthetic::State, w: DVec3) -> (f64, f64) {
+fn project(k: &Intrinsics, s: &synthetic::State, w: DVec3) -> (f64, f64) {
     let p = s.camera.inverse().transform_point(w);
     (
         f64::from(k.fx) * p.x / p.z + f64::from(k.cx),
@@ -46,7 +41,7 @@ fn project(k: &Intrinsics, s: &eval::synthetic::State, w: DVec3) -> (f64, f64) {
 #[test]
 fn depth_poses_and_flow_reproject_consistently() {
     let k = camera();
-    let scene = Scene::preset(Preset::MovingBox, 3);
+    let scene = Scene::preset(ScenePreset::MovingBox, 3);
     let (s0, s1) = (
         scene.state(1.0).unwrap(),
         scene.state(1.0 + 1.0 / 30.0).unwrap(),
@@ -82,18 +77,18 @@ fn depth_poses_and_flow_reproject_consistently() {
 #[test]
 fn masks_agree_with_the_geometry() {
     let k = camera();
-    let scene = Scene::preset(Preset::Crowd, 5);
+    let scene = Scene::preset(ScenePreset::Crowd, 5);
     let s = scene.state(2.0).unwrap();
     let r = scene.render(&k, &s);
     let ids = scene.instances();
     let item_id = ids
         .iter()
-        .find(|(_, c)| *c == eval::synthetic::Class::Item)
+        .find(|(_, c)| *c == synthetic::Class::Item)
         .unwrap()
         .0;
     let person_ids: Vec<u16> = ids
         .iter()
-        .filter(|(_, c)| *c == eval::synthetic::Class::Person)
+        .filter(|(_, c)| *c == synthetic::Class::Person)
         .map(|x| x.0)
         .collect();
     let half = DVec3::new(0.25, 0.2, 0.2);
@@ -152,7 +147,7 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
 fn a_seed_reproduces_every_byte_and_the_folder_opens_as_a_sequence() {
     let base = std::env::temp_dir().join(format!("pgslam-synth-{}", std::process::id()));
     let cfg = SynthConfig {
-        preset: Preset::WalkingHuman,
+        preset: ScenePreset::WalkingHuman,
         frames: 3,
         seed: 11,
         width: 160,
@@ -180,7 +175,7 @@ fn a_seed_reproduces_every_byte_and_the_folder_opens_as_a_sequence() {
         assert!(a.join(name).is_file(), "{name} missing");
     }
     // `camera.toml` makes it a TUM-layout folder that the dataset reader opens.
-    let seq = eval::datasets::Sequence::open(&a, &eval::datasets::OpenOptions::default()).unwrap();
+    let seq = datasets::Sequence::open(&a, &datasets::OpenOptions::default()).unwrap();
     let frames: Vec<_> = seq.frames().collect::<Result<_, _>>().unwrap();
     assert_eq!(frames.len(), 3);
     let d = &frames[0].depth;
@@ -200,7 +195,7 @@ fn a_seed_reproduces_every_byte_and_the_folder_opens_as_a_sequence() {
 
 #[test]
 fn walkers_turn_smoothly_and_every_preset_renders() {
-    let scene = Scene::preset(Preset::Crowd, 1);
+    let scene = Scene::preset(ScenePreset::Crowd, 1);
     for h in &scene.humans {
         let yaw = |t: f64| glam::DQuat::from_scaled_axis(h.walk.pose(t).global_orient);
         // Over two round trips at 30 Hz, no frame turns the body by more than 0.15 rad.
@@ -243,5 +238,5 @@ fn walkers_turn_smoothly_and_every_preset_renders() {
             "{p}: {dynamic} dynamic pixels"
         );
     }
-    assert!("nonsense".parse::<Preset>().is_err());
+    assert!("nonsense".parse::<ScenePreset>().is_err());
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use splat_core::Intrinsics;
 
-use super::CameraModel;
+use crate::CameraModel;
 use crate::{Error, Result};
 
 /// One line of `rgb.txt` / `depth.txt`: timestamp and file (relative to the sequence).

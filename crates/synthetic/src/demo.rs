@@ -8,7 +8,7 @@ use splat_core::{
     Camera, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions, render,
 };
 
-use eval::Trajectory;
+use datasets::{FrameSource, Trajectory};
 
 /// The demo room: floor, back wall and two side walls, 4 × 3 × 2.5 m.
 fn room() -> GaussianCloud {
@@ -76,14 +76,14 @@ fn path(frames: usize) -> Vec<Pose> {
 }
 
 /// The demo sequence at 320 × 240: frames (rendered lazily) and ground truth.
-pub struct Demo {
+pub struct DemoRoom {
     cloud: GaussianCloud,
     intrinsics: Intrinsics,
     /// Ground-truth `world_from_camera` of every frame.
     pub groundtruth: Trajectory,
 }
 
-impl Demo {
+impl DemoRoom {
     /// A demo of `frames` frames at 30 Hz.
     pub fn new(frames: usize) -> Self {
         Self::along(path(frames))
@@ -102,22 +102,21 @@ impl Demo {
             groundtruth,
         }
     }
+}
 
-    /// Number of frames.
-    pub fn len(&self) -> usize {
+impl FrameSource for DemoRoom {
+    type Error = splat_core::Error;
+
+    fn name(&self) -> String {
+        "built-in demo room".into()
+    }
+
+    fn len(&self) -> usize {
         self.groundtruth.len()
     }
 
-    /// Whether the demo has no frame.
-    pub fn is_empty(&self) -> bool {
-        self.groundtruth.is_empty()
-    }
-
-    /// Renders frame `i`.
-    ///
-    /// # Errors
-    /// Never for the built-in scene; a render error otherwise.
-    pub fn frame(&self, i: usize) -> splat_core::Result<Frame> {
+    /// Renders frame `i` (never fails for the built-in scene).
+    fn frame(&self, i: usize) -> splat_core::Result<Frame> {
         let pose = self.groundtruth.poses[i];
         let out = render(
             &self.cloud,
@@ -130,5 +129,9 @@ impl Demo {
             out.normalized_depth(0.5),
             self.intrinsics,
         )
+    }
+
+    fn groundtruth(&self) -> Option<&Trajectory> {
+        Some(&self.groundtruth)
     }
 }

@@ -1,41 +1,14 @@
-//! Dataset readers that stream splat-core [`Frame`]s (one frame in memory at a time).
-//!
-//! | kind | layout | camera | depth |
-//! |---|---|---|---|
-//! | [`DatasetKind::Tum`] | `rgb.txt`, `depth.txt`, `groundtruth.txt` | from the name (freiburg1/2/3) | 16-bit PNG, 5000 = 1 m |
-//! | [`DatasetKind::Bonn`] | TUM layout | Bonn's calibration | 16-bit PNG, 5000 = 1 m |
-//! | [`DatasetKind::NeuMan`] | `images/`, `sparse/{cameras,images}.txt`, `depth_maps/` | COLMAP | COLMAP `*.geometric.bin` (reconstruction units) |
-//! | [`DatasetKind::Folder`] | TUM layout + `camera.toml` | the camera file | 16-bit PNG, `depth_scale` per metre |
-//!
-//! Colour and depth are paired as TUM's `associate.py` does (one-to-one, greedy, within
-//! [`OpenOptions::max_difference_s`]); each frame carries the colour timestamp, and colour
-//! frames without a depth partner are dropped (counted in [`Sequence::unpaired_rgb`]).
-//! A camera file overrides the built-in calibration of any kind. Images are used as stored
-//! unless [`OpenOptions::undistort`] is set and the camera has distortion (TUM fr1/fr2, Bonn,
-//! OPENCV COLMAP cameras); then colour is resampled bilinearly and depth by nearest neighbour.
-//!
-//! Ground truth is used as provided: TUM's and Bonn's `groundtruth.txt` (Bonn's, as the
-//! dynamic-SLAM papers evaluate it, without re-registration to the camera), and for NeuMan the
-//! COLMAP poses (`world_from_camera`, reconstruction units, frame index / 30 s as timestamps,
-//! since NeuMan has none). NeuMan human reference positions are read from `humans.txt` (TUM
-//! format, root joint) where present; NeuMan ships them as SMPL pickles that must be converted
-//! beforehand.
-
-mod camera;
-mod colmap;
-mod images;
-mod tum;
+//! Opening a sequence folder (TUM, Bonn, NeuMan, TUM layout + `camera.toml`) and loading its
+//! frames on demand.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use splat_core::Frame;
 
-pub use camera::CameraModel;
-pub use images::read_depth;
-pub use tum::{bonn_camera, tum_camera};
-
-use crate::{Association, Error, Result, Trajectory, associate};
+use crate::camera::{self, CameraModel};
+use crate::tum::{self, bonn_camera, tum_camera};
+use crate::{Association, Error, Result, Trajectory, associate, colmap, images};
 
 /// Which layout and calibration a sequence folder has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -327,6 +300,3 @@ impl Sequence {
         (0..self.len()).map(|i| self.frame(i))
     }
 }
-
-#[cfg(test)]
-mod tests;

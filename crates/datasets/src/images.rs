@@ -35,13 +35,22 @@ fn check_size(path: &Path, got: (u32, u32), want: (u32, u32)) -> Result<()> {
     Ok(())
 }
 
-/// An 8-bit (or 16-bit) colour image as RGB in [0, 1].
-pub(crate) fn load_rgb(path: &Path, size: (u32, u32)) -> Result<RgbImage> {
+/// An image file (8- or 16-bit PNG or JPEG, grey or colour) as RGB in [0, 1].
+///
+/// # Errors
+/// A missing, unreadable or undecodable file, named in the error.
+pub fn read_rgb(path: &Path) -> Result<RgbImage> {
     let img = open(path)?.to_rgb32f();
-    check_size(path, img.dimensions(), size)?;
     let (w, h) = img.dimensions();
     let data = img.pixels().map(|p| p.0).collect();
     Ok(Image::from_vec(w, h, data).expect("decoded size"))
+}
+
+/// A colour image of the camera's `size` (see [`read_rgb`]).
+pub(crate) fn load_rgb(path: &Path, size: (u32, u32)) -> Result<RgbImage> {
+    let rgb = read_rgb(path)?;
+    check_size(path, rgb.size(), size)?;
+    Ok(rgb)
 }
 
 /// A 16-bit depth PNG of the camera's `size`, in metres (see [`read_depth`]).

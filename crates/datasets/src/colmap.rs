@@ -6,7 +6,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3};
 use splat_core::{DepthImage, Image, Intrinsics, Pose};
 
-use super::CameraModel;
+use crate::CameraModel;
 use crate::{Error, Result};
 
 /// The first camera of `cameras.txt` (NeuMan sequences have one). Depth scale 1: COLMAP depth

@@ -340,7 +340,7 @@ pub struct Scene {
 
 /// Named scenes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Preset {
+pub enum ScenePreset {
     /// The room alone (static-SLAM check).
     StaticRoom,
     /// A box sliding and turning, a ball swinging (Bonn moving_box-like).
@@ -356,7 +356,7 @@ pub enum Preset {
     PersonTracking,
 }
 
-impl std::str::FromStr for Preset {
+impl std::str::FromStr for ScenePreset {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
@@ -377,7 +377,7 @@ impl std::str::FromStr for Preset {
 
 impl Scene {
     /// The scene of a preset; `seed` varies textures and motion phases.
-    pub fn preset(p: Preset, seed: u64) -> Self {
+    pub fn preset(p: ScenePreset, seed: u64) -> Self {
         let mut rng = fastrand::Rng::with_seed(seed);
         let mut tex = |f: f64, a: [f32; 3], b: [f32; 3]| SolidTexture {
             seed: rng.u64(..),
@@ -403,8 +403,8 @@ impl Scene {
         };
         let (mut items, mut humans) = (Vec::new(), Vec::new());
         match p {
-            Preset::StaticRoom => {}
-            Preset::MovingBox => {
+            ScenePreset::StaticRoom => {}
+            ScenePreset::MovingBox => {
                 items.push(box_item(tex(8.0, [0.7, 0.2, 0.1], [0.95, 0.75, 0.3]), 0.3));
                 items.push(Item {
                     mesh: Mesh::sphere(0.18, 12, 18),
@@ -417,13 +417,15 @@ impl Scene {
                     texture: tex(10.0, [0.1, 0.3, 0.7], [0.6, 0.85, 0.95]),
                 });
             }
-            Preset::WalkingHuman | Preset::WalkingHalfsphere | Preset::PersonTracking => {
+            ScenePreset::WalkingHuman
+            | ScenePreset::WalkingHalfsphere
+            | ScenePreset::PersonTracking => {
                 humans.push(Human {
                     walk: walk([-1.6, 0.0, 3.2], [1.6, 0.0, 2.6], 0.5),
                     texture: tex(6.0, [0.2, 0.25, 0.45], [0.8, 0.6, 0.5]),
                 });
             }
-            Preset::Crowd => {
+            ScenePreset::Crowd => {
                 humans.push(Human {
                     walk: walk([-1.8, 0.0, 3.4], [1.5, 0.0, 2.4], 0.45),
                     texture: tex(6.0, [0.2, 0.25, 0.45], [0.8, 0.6, 0.5]),
@@ -436,12 +438,12 @@ impl Scene {
             }
         }
         let camera = match p {
-            Preset::WalkingHalfsphere => CameraMotion::HalfSphere {
+            ScenePreset::WalkingHalfsphere => CameraMotion::HalfSphere {
                 centre: DVec3::new(0.0, 1.0, 3.3),
                 radius: 2.0,
                 period_s: 12.0,
             },
-            Preset::PersonTracking => CameraMotion::Follow {
+            ScenePreset::PersonTracking => CameraMotion::Follow {
                 human: 0,
                 distance: 1.8,
                 height: 1.5,

@@ -1,7 +1,7 @@
 //! Gauss–Newton alignment vs the paper's Adam pose optimisation, frame to model, on real data.
 //!
 //! ```text
-//! cargo run --release -p pgslam --example tracking_compare -- SEQ_DIR [--pairs N] [--adam-iters K]
+//! cargo run --release -p tracking --example tracking_compare -- SEQ_DIR [--pairs N] [--adam-iters K]
 //! ```
 //! For N frame pairs spread over the sequence: a local map is built from frame i−1 at its
 //! ground-truth pose, frame i is localised from the zero-motion prior by each optimiser, and
@@ -9,11 +9,10 @@
 
 use std::time::Instant;
 
-use eval::datasets::{OpenOptions, Sequence};
-use eval::{Association, associate};
+use datasets::{Association, OpenOptions, Sequence, associate};
 use mapping_bg::{LocalMap, MappingConfig};
 use splat_core::CpuRasterizer;
-use tracking::{AdamPoseConfig, Tracker, TrackingConfig, adam_localize};
+use tracking::{AdamPoseConfig, CameraTracker, TrackingConfig, adam_localize};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -63,7 +62,7 @@ fn main() -> anyhow::Result<()> {
         };
         prior_err.push(err(p0));
         let t = Instant::now();
-        let mut tracker = Tracker::new(TrackingConfig::default());
+        let mut tracker = CameraTracker::new(TrackingConfig::default());
         let gn = tracker.track(&mut CpuRasterizer, &map.cloud, &f1, p0)?;
         gn_ms += t.elapsed().as_secs_f64() * 1e3;
         gn_err.push(err(gn.pose));

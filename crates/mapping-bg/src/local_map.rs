@@ -1,0 +1,156 @@
+//! One local map (§V-A): keyframes and the Gaussians they observed, optimised over a window of
+//! keyframes (eq. 11).
+
+use glam::Vec3;
+use splat_core::loss::appearance;
+use splat_core::optim::GaussianAdam;
+use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, Rasterizer, RenderOptions, Result};
+
+use crate::{MappingConfig, densify, transform_cloud};
+
+/// A keyframe: the frame and its pose (`world_from_camera`).
+#[derive(Clone, Debug)]
+pub struct Keyframe {
+    /// `world_from_camera`.
+    pub pose: Pose,
+    /// The observation.
+    pub frame: Frame,
+}
+
+/// One local map (§V-A).
+#[derive(Clone, Debug)]
+pub struct LocalMap {
+    /// Map index, written to the Gaussians' `local_map_ids`.
+    pub id: u32,
+    /// Keyframes, oldest first.
+    pub keyframes: Vec<Keyframe>,
+    /// Gaussians in the world frame.
+    pub cloud: GaussianCloud,
+    adam: GaussianAdam,
+    step: usize,
+}
+
+impl LocalMap {
+    /// A local map initialised from the back-projected, subsampled first keyframe (§V-A1).
+    pub fn new(id: u32, frame: Frame, pose: Pose, cfg: &MappingConfig) -> Self {
+        let mut map = Self {
+            id,
+            keyframes: Vec::new(),
+            cloud: GaussianCloud::new(),
+            adam: GaussianAdam::new(cfg.rates),
+            step: 0,
+        };
+        let all = Mask::new(frame.intrinsics.width, frame.intrinsics.height, true);
+        map.add_gaussians(&frame, &pose, &all, cfg);
+        map.keyframes.push(Keyframe { pose, frame });
+        map
+    }
+
+    /// Whether `pose` is far enough from the map's first keyframe to start a new local map
+    /// (always false unless [`MappingConfig::split_local_maps`]).
+    pub fn needs_new_map(&self, pose: &Pose, cfg: &MappingConfig) -> bool {
+        if !cfg.split_local_maps {
+            return false;
+        }
+        let first = self.keyframes[0].pose;
+        let rel = first.inverse() * *pose;
+        rel.translation.length() > cfg.new_map_translation_m
+            || rel.angle_rad().to_degrees() > cfg.new_map_rotation_deg
+    }
+
+    /// Pixels the map does not explain yet (§V-A2, [`densify::new_observation_mask`]).
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn new_observation_mask(
+        &self,
+        raster: &mut dyn Rasterizer,
+        frame: &Frame,
+        pose: &Pose,
+        cfg: &MappingConfig,
+    ) -> Result<Mask> {
+        densify::new_observation_mask(raster, &self.cloud, frame, pose, &cfg.densify)
+    }
+
+    /// Adds one Gaussian per `stride`-th masked pixel with valid depth
+    /// ([`densify::add_gaussians`]).
+    pub fn add_gaussians(
+        &mut self,
+        frame: &Frame,
+        pose: &Pose,
+        mask: &Mask,
+        cfg: &MappingConfig,
+    ) -> usize {
+        densify::add_gaussians(&mut self.cloud, frame, pose, mask, self.id, &cfg.densify)
+    }
+
+    /// Adds a keyframe: densifies its new-observation mask, then optimises.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn add_keyframe(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        frame: Frame,
+        pose: Pose,
+        cfg: &MappingConfig,
+    ) -> Result<usize> {
+        let mask = self.new_observation_mask(raster, &frame, &pose, cfg)?;
+        let added = self.add_gaussians(&frame, &pose, &mask, cfg);
+        self.keyframes.push(Keyframe { pose, frame });
+        Ok(added)
+    }
+
+    /// Multi-view optimisation over the latest `window` keyframes (eq. 11), then pruning.
+    /// Returns the mean loss of the last pass over the window.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn optimize(&mut self, raster: &mut dyn Rasterizer, cfg: &MappingConfig) -> Result<f64> {
+        let start = self.keyframes.len().saturating_sub(cfg.window.max(1));
+        let n_views = self.keyframes.len() - start;
+        let mut last_losses = vec![0.0; n_views];
+        for it in 0..cfg.iterations {
+            // The newest keyframe every other iteration, the others in turn.
+            let v = if it % 2 == 0 {
+                n_views - 1
+            } else {
+                (it / 2) % n_views
+            };
+            let kf = &self.keyframes[start + v];
+            let cam = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
+            let out = raster.render(&self.cloud, &cam, &RenderOptions::default())?;
+            let loss = appearance(
+                &out.color,
+                &out.depth,
+                &kf.frame.rgb,
+                &kf.frame.depth,
+                cfg.weights,
+            )?;
+            last_losses[v] = loss.value;
+            let mut grads = raster.backward(&out, &self.cloud, &loss.grads())?;
+            // Scale regulariser: ½·w·Σ max(0, log s − log s_max)².
+            let log_max = cfg.max_scale_m.ln();
+            for (g, s) in grads.log_scales.iter_mut().zip(&self.cloud.log_scales) {
+                *g += cfg.scale_weight * (*s - Vec3::splat(log_max)).max(Vec3::ZERO);
+            }
+            self.adam.step(&mut self.cloud, &grads);
+            self.step += 1;
+        }
+        self.prune(cfg);
+        Ok(last_losses.iter().sum::<f64>() / n_views as f64)
+    }
+
+    /// Moves the whole map (Gaussians and keyframe poses) by a correction `world' = t · world`.
+    pub fn transform(&mut self, t: &Pose) {
+        transform_cloud(&mut self.cloud, t);
+        for kf in &mut self.keyframes {
+            kf.pose = *t * kf.pose;
+        }
+    }
+
+    /// Removes nearly transparent and oversized Gaussians ([`densify::prune`]).
+    pub fn prune(&mut self, cfg: &MappingConfig) {
+        densify::prune(&mut self.cloud, &mut self.adam, &cfg.densify);
+    }
+}

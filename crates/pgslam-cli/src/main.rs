@@ -1,0 +1,149 @@
+//! The `pgslam` binary:
+//! - `pgslam run [SEQ_DIR] --out DIR [--config F] [--max-frames N] [--stride K]
+//!   [--resolution full|half] [--backend cpu|wgpu]`
+//! - `pgslam synth --preset P --out DIR [--frames N] [--seed S] [--width W --height H]`
+
+mod synth;
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+use datasets::{FrameSource, OpenOptions, Sequence};
+use pgslam::{Backend, Pipeline, PipelineConfig, Resolution, Run, RunOptions};
+use synthetic::DemoRoom;
+
+#[derive(Parser)]
+#[command(
+    name = "pgslam",
+    version,
+    about = "PG-SLAM: RGB-D Gaussian-splatting SLAM"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run SLAM on a sequence (TUM, Bonn, NeuMan or a TUM-layout folder with camera.toml);
+    /// without SEQ_DIR, on the built-in demo scene.
+    Run(RunArgs),
+    /// Write a synthetic dynamic RGB-D sequence with full ground truth (camera, items, humans,
+    /// masks, flow).
+    Synth(synth::SynthArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Sequence folder; omit for the built-in demo.
+    seq_dir: Option<PathBuf>,
+    /// Output folder for trajectory.txt, map.ply, summary.json and config.toml.
+    #[arg(long, default_value = "out/run")]
+    out: PathBuf,
+    /// TOML file overriding the default configuration.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Process at most this many frames (after --stride).
+    #[arg(long)]
+    max_frames: Option<usize>,
+    /// Use every K-th frame.
+    #[arg(long, default_value_t = 1)]
+    stride: usize,
+    /// Processing resolution, full or half (overrides the config file).
+    #[arg(long)]
+    resolution: Option<Resolution>,
+    /// Rendering backend, cpu or wgpu (overrides the config file).
+    #[arg(long)]
+    backend: Option<Backend>,
+}
+
+/// Frames in the demo scene's length when no sequence is given.
+const DEMO_FRAMES: usize = 90;
+
+fn config(a: &RunArgs) -> anyhow::Result<PipelineConfig> {
+    let mut config = match &a.config {
+        Some(f) => PipelineConfig::from_toml_file(f)?,
+        None => PipelineConfig::default(),
+    };
+    if let Some(r) = a.resolution {
+        config.resolution = r;
+    }
+    if let Some(b) = a.backend {
+        config.backend = b;
+    }
+    Ok(config)
+}
+
+fn run(a: &RunArgs) -> anyhow::Result<()> {
+    let config = config(a)?;
+    let run = match &a.seq_dir {
+        Some(dir) => {
+            let seq = Sequence::open(dir, &OpenOptions::default())
+                .with_context(|| format!("opening {}", dir.display()))?;
+            run_source(a, config, &seq)?
+        }
+        None => run_source(a, config, &DemoRoom::new(DEMO_FRAMES))?,
+    };
+    pgslam::write_results(&a.out, &run)?;
+    print_summary(a, &run);
+    Ok(())
+}
+
+/// The run loop with a progress bar.
+fn run_source<S: FrameSource>(
+    a: &RunArgs,
+    config: PipelineConfig,
+    source: &S,
+) -> anyhow::Result<Run> {
+    let opts = RunOptions {
+        stride: a.stride,
+        max_frames: a.max_frames,
+    };
+    pgslam::write_config(&a.out, &config)?;
+    let pipeline = Pipeline::new(config).context("opening the rendering backend")?;
+    let total = (source.len().div_ceil(a.stride.max(1))).min(a.max_frames.unwrap_or(usize::MAX));
+    eprintln!("pgslam: {} — {total} frames", source.name());
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let run = pgslam::run(pipeline, source, &opts, &mut |p| {
+        let loss = p
+            .report
+            .mapping_loss
+            .map_or(String::new(), |l| format!(", map loss {l:.4}"));
+        bar.set_message(format!("{:.2} fps{loss}", p.fps));
+        bar.inc(1);
+    })?;
+    bar.finish();
+    Ok(run)
+}
+
+fn print_summary(a: &RunArgs, run: &Run) {
+    let s = &run.summary;
+    println!(
+        "frames {}  fps {:.2}  Gaussians {}  local maps {}",
+        s.frames, s.fps, s.gaussians, s.local_maps
+    );
+    if let Some(ate) = &s.ate {
+        println!(
+            "ATE RMSE {:.2} cm over {} pairs ({})",
+            100.0 * ate.rmse_m,
+            ate.pairs,
+            ate.convention
+        );
+    }
+    if let Some(p) = s.keyframe_psnr_db {
+        println!("keyframe PSNR {p:.2} dB");
+    }
+    println!("results in {}", a.out.display());
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Run(a) => run(&a),
+        Command::Synth(a) => synth::run(&a),
+    }
+}

@@ -1,0 +1,49 @@
+//! The facade's error type: what a run can fail on, each naming its source.
+
+use std::path::PathBuf;
+
+/// Errors of a pipeline run.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Rendering failed (invalid intrinsics, a backend error).
+    #[error(transparent)]
+    Render(#[from] splat_core::Error),
+    /// A frame could not be loaded from its source.
+    #[error("frame {index} of {source_name}: {source}")]
+    Frame {
+        /// The source's name.
+        source_name: String,
+        /// Frame index in the source.
+        index: usize,
+        /// What the source reported.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A metric could not be computed (no timestamps pair with the ground truth, …).
+    #[error(transparent)]
+    Metric(#[from] eval::Error),
+    /// A trajectory could not be written.
+    #[error(transparent)]
+    Dataset(#[from] datasets::Error),
+    /// A configuration file could not be read or has unknown keys or bad values.
+    #[error("{}: {reason}", path.display())]
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A result file could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Run options that select nothing to do.
+    #[error("invalid run options: {0}")]
+    Invalid(String),
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
