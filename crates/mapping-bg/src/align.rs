@@ -266,6 +266,7 @@ fn refine_appearance(
             &kf.frame.rgb,
             &kf.frame.depth,
             AppearanceWeights::default(),
+            kf.static_mask.as_ref(),
         )?;
         let g = raster.backward(&out, moving, &loss.grads())?;
         let eta = delta_gradient(&c, g.pose).to_array().map(|v| v as f32);

@@ -4,9 +4,9 @@
 
 use std::borrow::Cow;
 
-use splat_core::{Frame, GaussianCloud, Pose, Rasterizer, Result};
+use splat_core::{GaussianCloud, Pose, Rasterizer, Result};
 
-use crate::{LocalMap, LoopClosure, MappingConfig, align_neighbours, detect_loop};
+use crate::{LocalMap, LoopClosure, MappingConfig, Observation, align_neighbours, detect_loop};
 
 /// A rigid correction `world' = correction · world` of the camera poses of the frames
 /// `first_frame..end_frame` (indices in the order frames were given to the map), which the
@@ -46,7 +46,7 @@ impl BackgroundMap {
         self.active.as_ref().is_none_or(|m| m.cloud.is_empty())
     }
 
-    /// (Re)starts the active local map from `frame` at `pose` and optimises it once; returns the
+    /// (Re)starts the active local map from `observation` at `pose` and optimises it once; returns the
     /// mapping loss. Used while [`BackgroundMap::needs_initialization`]: a map left empty by
     /// frames without depth is replaced, keeping its id and start.
     ///
@@ -55,12 +55,12 @@ impl BackgroundMap {
     pub fn initialize(
         &mut self,
         raster: &mut dyn Rasterizer,
-        frame: Frame,
+        observation: Observation,
         pose: Pose,
         cfg: &MappingConfig,
     ) -> Result<f64> {
         let id = self.active.as_ref().map_or(0, |m| m.id);
-        let mut map = LocalMap::new(id, frame, pose, cfg);
+        let mut map = LocalMap::new(id, observation, pose, cfg);
         let loss = map.optimize(raster, cfg)?;
         self.active = Some(map);
         Ok(loss)
@@ -98,14 +98,15 @@ impl BackgroundMap {
     pub fn add_keyframe(
         &mut self,
         raster: &mut dyn Rasterizer,
-        frame: Frame,
+        observation: Observation,
         pose: Pose,
         cfg: &MappingConfig,
     ) -> Result<usize> {
-        self.active_mut().add_keyframe(raster, frame, pose, cfg)
+        self.active_mut()
+            .add_keyframe(raster, observation, pose, cfg)
     }
 
-    /// Finishes the active map and begins the next one at `frame` (frame index `frame_index`),
+    /// Finishes the active map and begins the next one at `observation` (frame index `frame_index`),
     /// whether the camera moved far (a split) or tracking was lost (recovery). The finished map
     /// is aligned to its predecessor (eq. 12), the correction carried to everything after it,
     /// and it is then checked for a loop with the older maps. Returns the corrections to apply
@@ -116,13 +117,13 @@ impl BackgroundMap {
     pub fn start_next_map(
         &mut self,
         raster: &mut dyn Rasterizer,
-        frame: Frame,
+        observation: Observation,
         pose: Pose,
         frame_index: usize,
         cfg: &MappingConfig,
     ) -> Result<Vec<Correction>> {
         let active = self.active_mut();
-        let next = LocalMap::new(active.id + 1, frame, pose, cfg);
+        let next = LocalMap::new(active.id + 1, observation, pose, cfg);
         let finished = std::mem::replace(active, next);
         self.finished.push(finished);
         self.map_starts.push(frame_index);

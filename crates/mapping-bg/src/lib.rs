@@ -31,6 +31,7 @@ mod config;
 pub mod densify;
 mod local_map;
 mod loop_closure;
+mod observation;
 
 pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_cloud};
 pub use background::{BackgroundMap, Correction};
@@ -41,3 +42,4 @@ pub use loop_closure::{
     LoopClosure, LoopClosureConfig, detect_loop, distribute_correction, local_map_fit,
     local_map_overlap,
 };
+pub use observation::Observation;

@@ -6,15 +6,27 @@ use splat_core::loss::appearance;
 use splat_core::optim::GaussianAdam;
 use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, Rasterizer, RenderOptions, Result};
 
-use crate::{MappingConfig, densify, transform_cloud};
+use crate::{MappingConfig, Observation, densify, transform_cloud};
 
-/// A keyframe: the frame and its pose (`world_from_camera`).
+/// A keyframe: the frame, its static pixels and its pose (`world_from_camera`).
 #[derive(Clone, Debug)]
 pub struct Keyframe {
     /// `world_from_camera`.
     pub pose: Pose,
-    /// The observation.
+    /// The observation (depth zeroed on dynamic pixels).
     pub frame: Frame,
+    /// Static pixels; `None`: all.
+    pub static_mask: Option<Mask>,
+}
+
+impl Keyframe {
+    fn new(pose: Pose, observation: Observation) -> Self {
+        Self {
+            pose,
+            frame: observation.frame,
+            static_mask: observation.static_mask,
+        }
+    }
 }
 
 /// One local map (§V-A).
@@ -32,7 +44,13 @@ pub struct LocalMap {
 
 impl LocalMap {
     /// A local map initialised from the back-projected, subsampled first keyframe (§V-A1).
-    pub fn new(id: u32, frame: Frame, pose: Pose, cfg: &MappingConfig) -> Self {
+    pub fn new(
+        id: u32,
+        observation: impl Into<Observation>,
+        pose: Pose,
+        cfg: &MappingConfig,
+    ) -> Self {
+        let observation = observation.into();
         let mut map = Self {
             id,
             keyframes: Vec::new(),
@@ -40,9 +58,10 @@ impl LocalMap {
             adam: GaussianAdam::new(cfg.rates),
             step: 0,
         };
-        let all = Mask::new(frame.intrinsics.width, frame.intrinsics.height, true);
-        map.add_gaussians(&frame, &pose, &all, cfg);
-        map.keyframes.push(Keyframe { pose, frame });
+        let k = observation.frame.intrinsics;
+        let all = Mask::new(k.width, k.height, true);
+        map.add_gaussians(&observation.frame, &pose, &all, cfg);
+        map.keyframes.push(Keyframe::new(pose, observation));
         map
     }
 
@@ -91,13 +110,15 @@ impl LocalMap {
     pub fn add_keyframe(
         &mut self,
         raster: &mut dyn Rasterizer,
-        frame: Frame,
+        observation: impl Into<Observation>,
         pose: Pose,
         cfg: &MappingConfig,
     ) -> Result<usize> {
-        let mask = self.new_observation_mask(raster, &frame, &pose, cfg)?;
-        let added = self.add_gaussians(&frame, &pose, &mask, cfg);
-        self.keyframes.push(Keyframe { pose, frame });
+        let observation = observation.into();
+        let frame = &observation.frame;
+        let mask = self.new_observation_mask(raster, frame, &pose, cfg)?;
+        let added = self.add_gaussians(frame, &pose, &mask, cfg);
+        self.keyframes.push(Keyframe::new(pose, observation));
         Ok(added)
     }
 
@@ -126,6 +147,7 @@ impl LocalMap {
                 &kf.frame.rgb,
                 &kf.frame.depth,
                 cfg.weights,
+                kf.static_mask.as_ref(),
             )?;
             last_losses[v] = loss.value;
             let mut grads = raster.backward(&out, &self.cloud, &loss.grads())?;

@@ -12,6 +12,8 @@
 //!   flow the camera motion induces at their depth, grouped by depth-connected components,
 //!   plus items already tracked.
 //! - [`PrecomputedMasks`]: instance-id PNGs and a class map from any offline segmenter.
+//! - [`geometric`]: no network at all — what disagrees with the rendered static background
+//!   after stage-1 tracking, grown into regions.
 //!
 //! [`InstanceTracker`] associates instances over time (mask IoU after carrying the previous
 //! masks along the flow) with births and deaths.
@@ -29,6 +31,7 @@ mod associate;
 pub mod components;
 mod crop;
 mod error;
+pub mod geometric;
 mod instance;
 pub mod landmarks;
 mod models;
@@ -40,6 +43,7 @@ mod segment;
 
 pub use associate::{InstanceTracker, InstanceTrackerConfig, Track, TrackEvents, warp_mask};
 pub use error::{Error, Result};
+pub use geometric::{BackgroundView, GeometricConfig, geometric_mask};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
 pub use models::{MODELS_ENV, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};

@@ -114,7 +114,19 @@ fn run_source<S: FrameSource>(
             .report
             .mapping_loss
             .map_or(String::new(), |l| format!(", map loss {l:.4}"));
-        bar.set_message(format!("{:.2} fps{loss}", p.fps));
+        bar.set_message(format!(
+            "{:.2} fps, dynamic {:.1} %{loss}",
+            p.fps,
+            100.0 * p.report.dynamic_fraction
+        ));
+        if std::env::var_os("PGSLAM_TRACE").is_some() {
+            eprintln!(
+                "frame {}: tracked {}, dynamic {:.2} %",
+                p.processed,
+                p.report.tracked,
+                100.0 * p.report.dynamic_fraction
+            );
+        }
         bar.inc(1);
     })?;
     bar.finish();

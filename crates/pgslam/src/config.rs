@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use mapping_bg::MappingConfig;
+use perception::GeometricConfig;
 use tracking::TrackingConfig;
 
 use crate::{Backend, Error, Result};
@@ -30,6 +31,31 @@ impl std::str::FromStr for Resolution {
     }
 }
 
+/// Where the dynamic masks of a frame come from (TOML section `[perception]`). Dynamic pixels
+/// are kept out of stage-1 tracking and out of the background map.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// The network-free check: what disagrees with the rendered background after stage 1
+    /// (`perception::geometric`).
+    pub geometric: bool,
+    /// Its thresholds (`[perception.geometric_check]`).
+    pub geometric_check: GeometricConfig,
+    /// Stage 1 runs again with the new mask when it marks more than this fraction of the frame
+    /// that the previous frame's mask (which the first pass used) did not.
+    pub retrack_fraction: f32,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            geometric: true,
+            geometric_check: GeometricConfig::default(),
+            retrack_fraction: 0.01,
+        }
+    }
+}
+
 /// Everything a run is configured by. Unknown keys in a TOML file are errors.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -43,6 +69,8 @@ pub struct PipelineConfig {
     /// After this many consecutive tracking failures a new local map is started from the
     /// current frame at the predicted pose, so tracking can resume (0 = never).
     pub recover_after: usize,
+    /// Dynamic masks.
+    pub perception: PerceptionConfig,
     /// Camera localisation.
     pub tracking: TrackingConfig,
     /// Background mapping.
@@ -56,6 +84,7 @@ impl Default for PipelineConfig {
             resolution: Resolution::Half,
             keyframe_every: 5,
             recover_after: 5,
+            perception: PerceptionConfig::default(),
             tracking: TrackingConfig::default(),
             mapping: MappingConfig::default(),
         }

@@ -18,6 +18,9 @@ pub enum Error {
         /// What the source reported.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// A dynamic-mask source failed.
+    #[error(transparent)]
+    Perception(#[from] perception::Error),
     /// A metric could not be computed (no timestamps pair with the ground truth, …).
     #[error(transparent)]
     Metric(#[from] eval::Error),

@@ -28,7 +28,7 @@ mod pipeline;
 mod run;
 
 pub use backend::Backend;
-pub use config::{PipelineConfig, Resolution};
+pub use config::{PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
 pub use output::{write_config, write_results};
 pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};

@@ -3,8 +3,9 @@
 use std::time::Instant;
 
 use datasets::Trajectory;
-use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure};
-use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
+use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
+use perception::{BackgroundView, geometric_mask};
+use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::CameraTracker;
 
 use crate::{PipelineConfig, Resolution, Result};
@@ -14,6 +15,8 @@ use crate::{PipelineConfig, Resolution, Result};
 pub struct StageTimes {
     /// Tracking (render model view + alignment).
     pub tracking_ms: f64,
+    /// Dynamic masks (background render + geometric check).
+    pub masks_ms: f64,
     /// Background mapping (densification + optimisation).
     pub mapping_ms: f64,
 }
@@ -29,6 +32,8 @@ pub struct FrameReport {
     pub keyframe: bool,
     /// Mean mapping loss after this frame's optimisation, if it was mapped.
     pub mapping_loss: Option<f64>,
+    /// Fraction of the frame's pixels marked dynamic.
+    pub dynamic_fraction: f64,
 }
 
 /// Keyframe PSNR of the background map, rendered on the run's backend.
@@ -58,6 +63,9 @@ pub struct Pipeline {
     tracker: CameraTracker,
     background: BackgroundMap,
     trajectory: Trajectory,
+    /// The latest frame's dynamic pixels (processing resolution), which the next frame's first
+    /// stage-1 pass leaves out.
+    dynamic: Option<Mask>,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -82,6 +90,7 @@ impl Pipeline {
             config,
             background: BackgroundMap::new(),
             trajectory: Trajectory::default(),
+            dynamic: None,
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
@@ -100,21 +109,63 @@ impl Pipeline {
         if self.background.needs_initialization() {
             return self.initialize(frame);
         }
-        // Predict (constant velocity) and localise against the background (stage 1, eq. 13).
-        let track = self.localize_stage_one(&frame)?;
+        // Predict (constant velocity) and localise against the background (stage 1, eq. 13)
+        // without the pixels that were dynamic in the previous frame.
+        let before = self.tracker.clone();
+        let mut track = self.localize_stage_one(&without(&frame, self.dynamic.as_ref()))?;
+        // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
+        // stage 1 runs again without it.
+        let dynamic = self.dynamic_mask(&frame, &track.pose)?;
+        if let Some(d) = &dynamic
+            && newly_marked(d, self.dynamic.as_ref()) > self.config.perception.retrack_fraction
+        {
+            self.tracker = before;
+            track = self.localize_stage_one(&without(&frame, Some(d)))?;
+        }
         let index = self.trajectory.len();
         self.trajectory.push(frame.timestamp_s, track.pose);
-        // The dynamic part plugs in here, at the stage-1 pose: the dynamic masks (which then
-        // restrict stage 1 and the background to static pixels), the foreground maps (§IV),
-        // stage 2 (eq. 14) and the optical-flow constraint (eq. 15–17).
+        // The foreground plugs in here, at the stage-1 pose: the foreground maps (§IV), stage 2
+        // (eq. 14) and the optical-flow constraint (eq. 15–17).
+        let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
+        let observation = match &dynamic {
+            Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
+            _ => Observation::from(frame),
+        };
+        self.dynamic = dynamic;
         let step = self.mapping_step(track.ok);
-        let mapping_loss = self.map_background(frame, track.pose, index, step)?;
+        let mapping_loss = self.map_background(observation, track.pose, index, step)?;
         Ok(FrameReport {
             pose: track.pose,
             tracked: track.ok,
             keyframe: step != MappingStep::Skip,
             mapping_loss,
+            dynamic_fraction,
         })
+    }
+
+    /// The dynamic pixels of `frame` at `pose`, from the sources the config enables; `None`
+    /// when none is enabled.
+    fn dynamic_mask(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
+        let cfg = &self.config.perception;
+        if !cfg.geometric {
+            return Ok(None);
+        }
+        let t = Instant::now();
+        let model = self.background.tracking_model();
+        let out = self.raster.render(
+            &model,
+            &Camera::from_world_pose(frame.intrinsics, *pose),
+            &RenderOptions::default(),
+        )?;
+        let depth = out.normalized_depth(0.5);
+        let view = BackgroundView {
+            color: &out.color,
+            depth: &depth,
+            alpha: &out.alpha,
+        };
+        let mask = geometric_mask(frame, &view, &cfg.geometric_check)?;
+        self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(Some(mask))
     }
 
     /// Stage 1: the pose of `frame` from the background alone.
@@ -161,7 +212,7 @@ impl Pipeline {
     /// one (a split far from the map, or recovery); then the active map is optimised (eq. 11).
     fn map_background(
         &mut self,
-        frame: Frame,
+        observation: Observation,
         pose: Pose,
         index: usize,
         step: MappingStep,
@@ -173,15 +224,19 @@ impl Pipeline {
         let t = Instant::now();
         let next_map = step == MappingStep::Recover || self.background.needs_new_map(&pose, &cfg);
         if next_map {
-            let corrections =
-                self.background
-                    .start_next_map(self.raster.as_mut(), frame, pose, index, &cfg)?;
+            let corrections = self.background.start_next_map(
+                self.raster.as_mut(),
+                observation,
+                pose,
+                index,
+                &cfg,
+            )?;
             for c in &corrections {
                 self.apply(c);
             }
         } else {
             self.background
-                .add_keyframe(self.raster.as_mut(), frame, pose, &cfg)?;
+                .add_keyframe(self.raster.as_mut(), observation, pose, &cfg)?;
         }
         let loss = self
             .background
@@ -215,9 +270,12 @@ impl Pipeline {
             .unwrap_or(Pose::IDENTITY);
         let t = Instant::now();
         let timestamp = frame.timestamp_s;
-        let loss =
-            self.background
-                .initialize(self.raster.as_mut(), frame, pose, &self.config.mapping)?;
+        let loss = self.background.initialize(
+            self.raster.as_mut(),
+            frame.into(),
+            pose,
+            &self.config.mapping,
+        )?;
         self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
         self.tracker.accept(pose);
         self.trajectory.push(timestamp, pose);
@@ -226,6 +284,7 @@ impl Pipeline {
             tracked: first,
             keyframe: true,
             mapping_loss: Some(loss),
+            dynamic_fraction: 0.0,
         })
     }
 
@@ -282,4 +341,45 @@ impl Pipeline {
     pub fn background(&self) -> GaussianCloud {
         self.background.cloud()
     }
+}
+
+/// `frame` with the depth of `dynamic` pixels invalid, so stage 1 does not use them.
+fn without(frame: &Frame, dynamic: Option<&Mask>) -> Frame {
+    let mut f = frame.clone();
+    if let Some(d) = dynamic
+        && d.size() == f.depth.size()
+    {
+        for (z, &m) in f.depth.as_mut_slice().iter_mut().zip(d.as_slice()) {
+            if m {
+                *z = 0.0;
+            }
+        }
+    }
+    f
+}
+
+/// Fraction of `mask`'s pixels that are set.
+fn fraction(mask: &Mask) -> f64 {
+    let n = mask.as_slice().iter().filter(|&&m| m).count();
+    n as f64 / mask.as_slice().len().max(1) as f64
+}
+
+/// Fraction of the frame set in `now` but not in `before`.
+fn newly_marked(now: &Mask, before: Option<&Mask>) -> f32 {
+    let n = match before {
+        Some(b) if b.size() == now.size() => now
+            .as_slice()
+            .iter()
+            .zip(b.as_slice())
+            .filter(|&(&a, &b)| a && !b)
+            .count(),
+        _ => now.as_slice().iter().filter(|&&m| m).count(),
+    };
+    n as f32 / now.as_slice().len().max(1) as f32
+}
+
+/// The complement of a mask.
+fn invert(mask: &Mask) -> Mask {
+    let (w, h) = mask.size();
+    Image::from_vec(w, h, mask.as_slice().iter().map(|&m| !m).collect()).expect("same size")
 }

@@ -68,6 +68,8 @@ pub struct StageMs {
     pub io: f64,
     /// Tracking.
     pub tracking: f64,
+    /// Dynamic masks.
+    pub masks: f64,
     /// Background mapping.
     pub mapping: f64,
 }
@@ -198,6 +200,7 @@ pub fn run<S: FrameSource>(
         stage_ms: StageMs {
             io: io_ms,
             tracking: pipeline.times.tracking_ms,
+            masks: pipeline.times.masks_ms,
             mapping: pipeline.times.mapping_ms,
         },
         peak_rss_mib: peak_rss_mib(),

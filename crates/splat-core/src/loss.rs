@@ -219,7 +219,8 @@ impl AppearanceLoss {
     }
 }
 
-/// The appearance constraint of a render (colour, eq. 2 depth) against an observation.
+/// The appearance constraint of a render (colour, eq. 2 depth) against an observation, over
+/// the pixels `mask` selects (all without one; e.g. the static ones).
 ///
 /// # Errors
 /// As [`photometric`] and [`depth_l1`].
@@ -229,9 +230,10 @@ pub fn appearance(
     observed_rgb: &RgbImage,
     observed_depth: &DepthImage,
     w: AppearanceWeights,
+    mask: Option<&Mask>,
 ) -> Result<AppearanceLoss> {
-    let lp = photometric(color, observed_rgb, w.lambda_l1 as f32, None)?;
-    let ld = depth_l1(depth, observed_depth, None)?;
+    let lp = photometric(color, observed_rgb, w.lambda_l1 as f32, mask)?;
+    let ld = depth_l1(depth, observed_depth, mask)?;
     let (lambda_p, lambda_d) = (w.lambda_p as f32, w.lambda_d as f32);
     let mut v_color = lp.grad;
     for g in v_color.as_mut_slice() {
@@ -502,7 +504,7 @@ mod tests {
         let d = Image::new(12, 10, 2.0f32);
         let o = Image::new(12, 10, 2.5f32);
         let w = AppearanceWeights::default();
-        let a = appearance(&x, &d, &y, &o, w).unwrap();
+        let a = appearance(&x, &d, &y, &o, w, None).unwrap();
         let lp = photometric(&x, &y, w.lambda_l1 as f32, None).unwrap();
         let ld = depth_l1(&d, &o, None).unwrap();
         assert!((a.value - (0.6 * lp.value + 0.4 * ld.value)).abs() < 1e-6);

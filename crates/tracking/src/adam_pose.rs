@@ -64,6 +64,7 @@ pub fn adam_localize(
             &frame.rgb,
             &frame.depth,
             cfg.weights,
+            None,
         )?;
         loss = l.value;
         let g = raster.backward(&out, cloud, &l.grads())?;

@@ -1,0 +1,327 @@
+//! The network-free dynamic check (issue "dynamic scenes", §VI's "background" made literal):
+//! after stage-1 tracking, observed pixels whose depth lies clearly in front of (or behind) the
+//! rendered static background, or whose colour disagrees strongly where the depth cannot tell,
+//! seed regions; the regions grow over depth-continuous observed surface that the background
+//! does not explain, small ones are dropped as noise, and the rest is dilated by a margin,
+//! since edges of people are where depth and colour are worst.
+//!
+//! It needs a correct background where it looks: what the map has never seen (rendered alpha
+//! low) is never marked, so new static surface is mapped, not masked.
+
+use splat_core::{DepthImage, Frame, Image, Mask, RgbImage};
+
+use crate::{Error, Result};
+
+/// Thresholds of the geometric check (TOML section `[perception.geometric]`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GeometricConfig {
+    /// Only pixels the background covers (rendered alpha at least this) are compared.
+    pub min_model_alpha: f32,
+    /// A seed's observed depth differs from the rendered one by more than this fraction of it…
+    pub depth_ratio: f32,
+    /// … and by more than this (m), which keeps the sensor's noise at short range out.
+    pub depth_min_m: f32,
+    /// Where depth agrees or is missing, a mean |ΔRGB| above this seeds too (colour in [0, 1]).
+    pub color: f32,
+    /// Regions grow to 4-neighbours whose observed depths differ by at most this fraction.
+    pub grow_ratio: f32,
+    /// Regions smaller than this fraction of the frame are noise, not movers.
+    pub min_area_fraction: f32,
+    /// The final mask is dilated by this many pixels (at the processing resolution).
+    pub dilate_px: u32,
+}
+
+impl Default for GeometricConfig {
+    fn default() -> Self {
+        Self {
+            min_model_alpha: 0.7,
+            depth_ratio: 0.1,
+            depth_min_m: 0.1,
+            color: 0.35,
+            grow_ratio: 0.03,
+            min_area_fraction: 0.002,
+            dilate_px: 3,
+        }
+    }
+}
+
+/// The background rendered at a frame's pose: colour, alpha-normalised depth, alpha.
+pub struct BackgroundView<'a> {
+    /// Rendered colour.
+    pub color: &'a RgbImage,
+    /// Rendered depth divided by alpha (0 where nothing is rendered).
+    pub depth: &'a DepthImage,
+    /// Rendered alpha.
+    pub alpha: &'a Image<f32>,
+}
+
+/// Where `frame` disagrees with the static background seen from the same pose.
+///
+/// # Errors
+/// [`Error::Input`] when the rendered images are not the frame's size.
+pub fn geometric_mask(
+    frame: &Frame,
+    background: &BackgroundView<'_>,
+    cfg: &GeometricConfig,
+) -> Result<Mask> {
+    let (w, h) = frame.depth.size();
+    for (what, size) in [
+        ("colour", background.color.size()),
+        ("depth", background.depth.size()),
+        ("alpha", background.alpha.size()),
+    ] {
+        if size != (w, h) {
+            return Err(Error::Input(format!(
+                "rendered {what} is {size:?}, the frame {:?}",
+                (w, h)
+            )));
+        }
+    }
+    let n = (w * h) as usize;
+    let observed = frame.depth.as_slice();
+    let disagrees: Vec<bool> = (0..n)
+        .map(|i| disagreement(frame, background, i, cfg))
+        .collect();
+    let growable: Vec<bool> = (0..n)
+        .map(|i| growable(frame, background, i, cfg))
+        .collect();
+    let grown = grow(&disagrees, &growable, observed, (w, h), cfg);
+    let kept = drop_small(&grown, (w, h), cfg.min_area_fraction);
+    Ok(dilate(
+        &Image::from_vec(w, h, kept).expect("frame-sized"),
+        cfg.dilate_px,
+    ))
+}
+
+/// Whether pixel `i` is not explained by the background: depth in front of or behind it, or,
+/// where depth cannot tell, a strong colour difference.
+fn disagreement(frame: &Frame, bg: &BackgroundView<'_>, i: usize, cfg: &GeometricConfig) -> bool {
+    if !(bg.alpha.as_slice()[i] >= cfg.min_model_alpha) {
+        return false;
+    }
+    let d = frame.depth.as_slice()[i];
+    let r = bg.depth.as_slice()[i];
+    if d > 0.0 && r > 0.0 {
+        let diff = (d - r).abs();
+        if diff > cfg.depth_ratio * r && diff > cfg.depth_min_m {
+            return true;
+        }
+        if diff <= cfg.depth_ratio * r {
+            // Depth agrees: the surface is the mapped one, whatever its colour does.
+            return false;
+        }
+    }
+    let (a, b) = (frame.rgb.as_slice()[i], bg.color.as_slice()[i]);
+    let dc = (0..3).map(|c| (a[c] - b[c]).abs()).sum::<f32>() / 3.0;
+    dc > cfg.color
+}
+
+/// Whether pixel `i` may join a region: the background covers it (what the map has not seen
+/// cannot be judged) and its observed depth is not the background's.
+fn growable(frame: &Frame, bg: &BackgroundView<'_>, i: usize, cfg: &GeometricConfig) -> bool {
+    let d = frame.depth.as_slice()[i];
+    let r = bg.depth.as_slice()[i];
+    bg.alpha.as_slice()[i] >= cfg.min_model_alpha
+        && d > 0.0
+        && !(r > 0.0 && (d - r).abs() <= cfg.depth_ratio * r)
+}
+
+/// Grows the seeds over 4-neighbours on a depth-continuous observed surface, into
+/// [`growable`] pixels only: a person's feet must not flood the floor, nor a region the map
+/// has never seen.
+fn grow(
+    seeds: &[bool],
+    growable: &[bool],
+    depth: &[f32],
+    (w, h): (u32, u32),
+    cfg: &GeometricConfig,
+) -> Vec<bool> {
+    let (wu, hu) = (w as usize, h as usize);
+    let mut out = seeds.to_vec();
+    let mut stack: Vec<usize> = (0..wu * hu).filter(|&i| seeds[i]).collect();
+    while let Some(i) = stack.pop() {
+        let (x, y) = (i % wu, i / wu);
+        let di = depth[i];
+        if !(di > 0.0) {
+            continue;
+        }
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < wu).then(|| i + 1),
+            (y > 0).then(|| i - wu),
+            (y + 1 < hu).then(|| i + wu),
+        ];
+        for j in neighbours.into_iter().flatten() {
+            let dj = depth[j];
+            if !out[j] && growable[j] && dj > 0.0 && (dj - di).abs() <= cfg.grow_ratio * di.min(dj)
+            {
+                out[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    out
+}
+
+/// Removes 4-connected regions smaller than `min_fraction` of the image.
+fn drop_small(mask: &[bool], (w, h): (u32, u32), min_fraction: f32) -> Vec<bool> {
+    let (wu, hu) = (w as usize, h as usize);
+    let min_area = (min_fraction * (wu * hu) as f32).ceil() as usize;
+    let mut out = vec![false; wu * hu];
+    let mut seen = vec![false; wu * hu];
+    let mut region = Vec::new();
+    for start in 0..wu * hu {
+        if !mask[start] || seen[start] {
+            continue;
+        }
+        region.clear();
+        let mut stack = vec![start];
+        seen[start] = true;
+        while let Some(i) = stack.pop() {
+            region.push(i);
+            let (x, y) = (i % wu, i / wu);
+            let neighbours = [
+                (x > 0).then(|| i - 1),
+                (x + 1 < wu).then(|| i + 1),
+                (y > 0).then(|| i - wu),
+                (y + 1 < hu).then(|| i + wu),
+            ];
+            for j in neighbours.into_iter().flatten() {
+                if mask[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        if region.len() >= min_area {
+            for &i in &region {
+                out[i] = true;
+            }
+        }
+    }
+    out
+}
+
+/// Dilates `mask` by `radius` pixels (a square structuring element, separable).
+pub fn dilate(mask: &Mask, radius: u32) -> Mask {
+    if radius == 0 {
+        return mask.clone();
+    }
+    let (w, h) = mask.size();
+    let (wu, hu, r) = (w as usize, h as usize, radius as usize);
+    let src = mask.as_slice();
+    let mut rows = vec![false; wu * hu];
+    for y in 0..hu {
+        for x in 0..wu {
+            let (a, b) = (x.saturating_sub(r), (x + r).min(wu - 1));
+            rows[y * wu + x] = src[y * wu + a..=y * wu + b].iter().any(|&v| v);
+        }
+    }
+    let mut out = vec![false; wu * hu];
+    for y in 0..hu {
+        let (a, b) = (y.saturating_sub(r), (y + r).min(hu - 1));
+        for x in 0..wu {
+            out[y * wu + x] = (a..=b).any(|yy| rows[yy * wu + x]);
+        }
+    }
+    Image::from_vec(w, h, out).expect("same size")
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use splat_core::Intrinsics;
+
+    /// A wall at 3 m seen by the background; the frame has a 10×12 "person" at 1.5 m.
+    fn scene() -> (Frame, RgbImage, DepthImage, Image<f32>) {
+        let (w, h) = (40u32, 30u32);
+        let k = Intrinsics::try_new(40.0, 40.0, 19.5, 14.5, w, h).unwrap();
+        let person = |x: u32, y: u32| (10..20).contains(&x) && (8..20).contains(&y);
+        let depth = Image::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| if person(i % w, i / w) { 1.5 } else { 3.0 })
+                .collect(),
+        )
+        .unwrap();
+        let rgb = Image::new(w, h, [0.5f32; 3]);
+        let frame = Frame::try_new(0.0, rgb.clone(), depth, k).unwrap();
+        (frame, rgb, Image::new(w, h, 3.0), Image::new(w, h, 1.0))
+    }
+
+    #[test]
+    fn a_body_in_front_of_the_background_is_masked_with_its_margin() {
+        let (frame, color, depth, alpha) = scene();
+        let bg = BackgroundView {
+            color: &color,
+            depth: &depth,
+            alpha: &alpha,
+        };
+        let cfg = GeometricConfig {
+            dilate_px: 2,
+            ..GeometricConfig::default()
+        };
+        let m = geometric_mask(&frame, &bg, &cfg).unwrap();
+        assert!(
+            *m.get(15, 14) && *m.get(8, 14) && *m.get(21, 14),
+            "body and margin"
+        );
+        assert!(!*m.get(5, 14) && !*m.get(30, 25), "the wall stays static");
+        let area = m.as_slice().iter().filter(|v| **v).count();
+        assert_eq!(area, 14 * 16, "10×12 dilated by 2 on each side");
+    }
+
+    #[test]
+    fn unmapped_surface_and_agreeing_depth_are_not_dynamic() {
+        let (frame, color, depth, _) = scene();
+        let none = Image::new(40, 30, 0.0f32);
+        let bg = BackgroundView {
+            color: &color,
+            depth: &depth,
+            alpha: &none,
+        };
+        let m = geometric_mask(&frame, &bg, &GeometricConfig::default()).unwrap();
+        assert!(
+            m.as_slice().iter().all(|v| !v),
+            "nothing mapped, nothing dynamic"
+        );
+        // The same depth as the background but another colour is lighting, not motion.
+        let (frame, _, _, alpha) = scene();
+        let other = Image::new(40, 30, [0.9f32; 3]);
+        let flat = Image::new(40, 30, 3.0f32);
+        let mut f = frame.clone();
+        f.depth = flat.clone();
+        let bg = BackgroundView {
+            color: &other,
+            depth: &flat,
+            alpha: &alpha,
+        };
+        let m = geometric_mask(&f, &bg, &GeometricConfig::default()).unwrap();
+        assert!(m.as_slice().iter().all(|v| !v));
+    }
+
+    #[test]
+    fn isolated_noise_is_dropped_and_sizes_are_checked() {
+        let (mut frame, color, depth, alpha) = scene();
+        frame.depth = Image::new(40, 30, 3.0);
+        *frame.depth.get_mut(30, 5) = 1.0; // one bad depth pixel
+        let bg = BackgroundView {
+            color: &color,
+            depth: &depth,
+            alpha: &alpha,
+        };
+        let m = geometric_mask(&frame, &bg, &GeometricConfig::default()).unwrap();
+        assert!(m.as_slice().iter().all(|v| !v));
+        let small = Image::new(4, 3, 1.0f32);
+        let bad = BackgroundView {
+            color: &color,
+            depth: &depth,
+            alpha: &small,
+        };
+        assert!(geometric_mask(&frame, &bad, &GeometricConfig::default()).is_err());
+    }
+}
