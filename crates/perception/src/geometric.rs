@@ -1,7 +1,7 @@
 //! The network-free dynamic check (issue "dynamic scenes", §VI's "background" made literal):
-//! after stage-1 tracking, observed pixels whose depth lies clearly in front of (or behind) the
-//! rendered static background, or whose colour disagrees strongly where the depth cannot tell,
-//! seed regions; the regions grow over depth-continuous observed surface that the background
+//! after stage-1 tracking, observed pixels whose depth lies clearly in front of or behind the
+//! rendered static background (and optionally those whose colour disagrees strongly where the
+//! depth cannot tell) seed regions; the regions grow over depth-continuous observed surface that the background
 //! does not explain, small ones are dropped as noise, and the rest is dilated by a margin,
 //! since edges of people are where depth and colour are worst.
 //!
@@ -12,7 +12,7 @@ use splat_core::{DepthImage, Frame, Image, Mask, RgbImage};
 
 use crate::{Error, Result};
 
-/// Thresholds of the geometric check (TOML section `[perception.geometric]`).
+/// Thresholds of the geometric check (TOML section `[perception.geometric_check]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GeometricConfig {
@@ -22,7 +22,14 @@ pub struct GeometricConfig {
     pub depth_ratio: f32,
     /// … and by more than this (m), which keeps the sensor's noise at short range out.
     pub depth_min_m: f32,
-    /// Where depth agrees or is missing, a mean |ΔRGB| above this seeds too (colour in [0, 1]).
+    /// Also seed where the observation lies behind the background: the map holds something
+    /// that has gone (a person mapped while standing, a blurred edge), which tracking must not
+    /// use either (docs/tuning.md).
+    pub behind: bool,
+    /// Seed where depth cannot tell but the colour disagrees by more than [`Self::color`]. Off
+    /// by default: on real frames exposure changes and motion blur seed more than movers do.
+    pub color_seeds: bool,
+    /// Colour seeds: a mean |ΔRGB| above this (colour in [0, 1]).
     pub color: f32,
     /// Regions grow to 4-neighbours whose observed depths differ by at most this fraction.
     pub grow_ratio: f32,
@@ -36,12 +43,15 @@ impl Default for GeometricConfig {
     fn default() -> Self {
         Self {
             min_model_alpha: 0.7,
-            depth_ratio: 0.1,
-            depth_min_m: 0.1,
+            // Measured choices: docs/tuning.md.
+            depth_ratio: 0.2,
+            depth_min_m: 0.2,
+            behind: true,
+            color_seeds: false,
             color: 0.35,
             grow_ratio: 0.03,
             min_area_fraction: 0.002,
-            dilate_px: 3,
+            dilate_px: 6,
         }
     }
 }
@@ -94,8 +104,8 @@ pub fn geometric_mask(
     ))
 }
 
-/// Whether pixel `i` is not explained by the background: depth in front of or behind it, or,
-/// where depth cannot tell, a strong colour difference.
+/// Whether pixel `i` is not explained by the background: depth in front of it (or behind, with
+/// [`GeometricConfig::behind`]), or, where depth cannot tell, a strong colour difference.
 fn disagreement(frame: &Frame, bg: &BackgroundView<'_>, i: usize, cfg: &GeometricConfig) -> bool {
     if !(bg.alpha.as_slice()[i] >= cfg.min_model_alpha) {
         return false;
@@ -105,12 +115,15 @@ fn disagreement(frame: &Frame, bg: &BackgroundView<'_>, i: usize, cfg: &Geometri
     if d > 0.0 && r > 0.0 {
         let diff = (d - r).abs();
         if diff > cfg.depth_ratio * r && diff > cfg.depth_min_m {
-            return true;
+            return d < r || cfg.behind;
         }
         if diff <= cfg.depth_ratio * r {
             // Depth agrees: the surface is the mapped one, whatever its colour does.
             return false;
         }
+    }
+    if !cfg.color_seeds {
+        return false;
     }
     let (a, b) = (frame.rgb.as_slice()[i], bg.color.as_slice()[i]);
     let dc = (0..3).map(|c| (a[c] - b[c]).abs()).sum::<f32>() / 3.0;
@@ -265,6 +278,10 @@ mod tests {
             dilate_px: 2,
             ..GeometricConfig::default()
         };
+        assert!(
+            cfg.depth_ratio < 0.5,
+            "the 1.5 m body is clearly in front of the 3 m wall"
+        );
         let m = geometric_mask(&frame, &bg, &cfg).unwrap();
         assert!(
             *m.get(15, 14) && *m.get(8, 14) && *m.get(21, 14),

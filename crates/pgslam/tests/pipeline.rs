@@ -269,3 +269,64 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Runs the pipeline at full resolution over `seq` and returns its ATE (m).
+fn ate_of(seq: &Sequence, cfg: PipelineConfig, frames: usize) -> f64 {
+    let mut p = Pipeline::new(cfg).unwrap();
+    for f in seq.frames().take(frames) {
+        p.process(f.unwrap()).unwrap();
+    }
+    ate(
+        seq.groundtruth.as_ref().unwrap(),
+        p.trajectory(),
+        &AteOptions::TUM,
+    )
+    .unwrap()
+    .stats
+    .rmse
+}
+
+#[test]
+fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
+    let dir = std::env::temp_dir().join(format!("pgslam-walking-{}", std::process::id()));
+    let synth = synthetic::SynthConfig {
+        preset: synthetic::ScenePreset::WalkingHuman,
+        frames: 90,
+        width: 320,
+        height: 240,
+        ..synthetic::SynthConfig::default()
+    };
+    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let full = PipelineConfig {
+        resolution: pgslam::Resolution::Full,
+        ..PipelineConfig::default()
+    };
+    let mut unmasked = full;
+    unmasked.perception.geometric = false;
+    let (with, without) = (ate_of(&seq, full, 90), ate_of(&seq, unmasked, 90));
+    eprintln!(
+        "walking_human: ATE {:.2} cm with masks, {:.2} cm without",
+        100.0 * with,
+        100.0 * without
+    );
+    // Measured: 1.31 cm with the geometric masks, 36.9 cm without (the person is tracked).
+    assert!(with < 0.02, "masked ATE {with} m");
+    assert!(
+        without > 5.0 * with,
+        "unmasked {without} m vs masked {with} m"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The first 120 frames of the real Bonn `crowd` slice. Measured: ATE 11.6 cm with the
+/// geometric masks, 197.7 cm without them (33 tracking failures).
+#[test]
+#[ignore = "needs PGSLAM_DATA"]
+fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
+    let root = PathBuf::from(std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA"))
+        .join("bonn/rgbd_bonn_crowd_200-449");
+    let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
+    let a = ate_of(&seq, PipelineConfig::default(), 120);
+    assert!(a < 0.15, "Bonn crowd ATE {a} m");
+}
