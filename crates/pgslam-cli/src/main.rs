@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use datasets::{FrameSource, OpenOptions, Sequence};
+use perception::PrecomputedMasks;
 use pgslam::{Backend, Pipeline, PipelineConfig, Resolution, Run, RunOptions};
 use synthetic::DemoRoom;
 
@@ -56,6 +57,13 @@ struct RunArgs {
     /// Rendering backend, cpu or wgpu (overrides the config file).
     #[arg(long)]
     backend: Option<Backend>,
+    /// Offline instance masks (`<timestamp>.png` instance ids + `classes.json`): their
+    /// instances are dynamic, besides what the `[perception]` sources find.
+    #[arg(long)]
+    masks: Option<PathBuf>,
+    /// Write each frame's dynamic mask into OUT/masks/ (8-bit PNG, 255 = dynamic).
+    #[arg(long)]
+    save_masks: bool,
 }
 
 /// Frames in the demo scene's length when no sequence is given.
@@ -99,9 +107,15 @@ fn run_source<S: FrameSource>(
     let opts = RunOptions {
         stride: a.stride,
         max_frames: a.max_frames,
+        save_masks: a.save_masks.then(|| a.out.join("masks")),
     };
     pgslam::write_config(&a.out, &config)?;
-    let pipeline = Pipeline::new(config).context("opening the rendering backend")?;
+    let mut pipeline = Pipeline::new(config).context("opening the rendering backend")?;
+    if let Some(dir) = &a.masks {
+        let masks = PrecomputedMasks::open(dir)
+            .with_context(|| format!("opening the masks in {}", dir.display()))?;
+        pipeline = pipeline.with_precomputed_masks(masks);
+    }
     let total = (source.len().div_ceil(a.stride.max(1))).min(a.max_frames.unwrap_or(usize::MAX));
     eprintln!("pgslam: {} — {total} frames", source.name());
     let bar = indicatif::ProgressBar::new(total as u64);
@@ -147,9 +161,10 @@ fn print_summary(a: &RunArgs, run: &Run) {
             ate.convention
         );
     }
-    if let Some(p) = s.keyframe_psnr_db {
-        println!("keyframe PSNR {p:.2} dB");
+    if let (Some(p), Some(ps)) = (s.keyframe_psnr_db, s.keyframe_psnr_static_db) {
+        println!("keyframe PSNR {p:.2} dB (static pixels {ps:.2} dB)");
     }
+    println!("dynamic pixels {:.1} % of all", 100.0 * s.dynamic_fraction);
     println!("results in {}", a.out.display());
 }
 

@@ -41,6 +41,9 @@ pub struct PerceptionConfig {
     pub geometric: bool,
     /// Its thresholds (`[perception.geometric_check]`).
     pub geometric_check: GeometricConfig,
+    /// Margin (pixels at the processing resolution) added around precomputed masks, as the
+    /// geometric check adds its own: edges of people are where depth and colour are worst.
+    pub precomputed_margin_px: u32,
     /// Stage 1 runs again with the new mask when it marks more than this fraction of the frame
     /// that the previous frame's mask (which the first pass used) did not.
     pub retrack_fraction: f32,
@@ -51,6 +54,7 @@ impl Default for PerceptionConfig {
         Self {
             geometric: true,
             geometric_check: GeometricConfig::default(),
+            precomputed_margin_px: 6,
             retrack_fraction: 0.01,
         }
     }

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use datasets::Trajectory;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
-use perception::{BackgroundView, geometric_mask};
+use perception::{BackgroundView, PrecomputedMasks, geometric_mask};
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::CameraTracker;
 
@@ -39,8 +39,10 @@ pub struct FrameReport {
 /// Keyframe PSNR of the background map, rendered on the run's backend.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct KeyframePsnr {
-    /// Mean over keyframes, dB.
+    /// Mean over keyframes, all pixels, dB.
     pub mean_db: f64,
+    /// Mean over keyframes, static pixels only (what the background map is meant to explain).
+    pub static_mean_db: f64,
     /// Keyframes rendered.
     pub keyframes: usize,
 }
@@ -66,6 +68,8 @@ pub struct Pipeline {
     /// The latest frame's dynamic pixels (processing resolution), which the next frame's first
     /// stage-1 pass leaves out.
     dynamic: Option<Mask>,
+    /// Offline instance masks, when the run was given them.
+    precomputed: Option<PrecomputedMasks>,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -91,10 +95,24 @@ impl Pipeline {
             background: BackgroundMap::new(),
             trajectory: Trajectory::default(),
             dynamic: None,
+            precomputed: None,
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
         }
+    }
+
+    /// Adds offline instance masks (`pgslam run --masks DIR`): every instance they hold for a
+    /// frame is dynamic, besides what the enabled sources find. A frame without a mask within
+    /// 0.02 s is an error, not a silently unmasked frame.
+    pub fn with_precomputed_masks(mut self, masks: PrecomputedMasks) -> Self {
+        self.precomputed = Some(masks);
+        self
+    }
+
+    /// The latest frame's dynamic pixels at the processing resolution, if any source ran.
+    pub fn latest_dynamic_mask(&self) -> Option<&Mask> {
+        self.dynamic.as_ref()
     }
 
     /// Processes one frame: predict → stage 1 → background mapping → record.
@@ -115,7 +133,7 @@ impl Pipeline {
         let mut track = self.localize_stage_one(&without(&frame, self.dynamic.as_ref()))?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
-        let dynamic = self.dynamic_mask(&frame, &track.pose)?;
+        let dynamic = self.detect_dynamic(&frame, &track.pose)?;
         if let Some(d) = &dynamic
             && newly_marked(d, self.dynamic.as_ref()) > self.config.perception.retrack_fraction
         {
@@ -143,14 +161,24 @@ impl Pipeline {
         })
     }
 
-    /// The dynamic pixels of `frame` at `pose`, from the sources the config enables; `None`
-    /// when none is enabled.
-    fn dynamic_mask(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
-        let cfg = &self.config.perception;
-        if !cfg.geometric {
-            return Ok(None);
-        }
+    /// The dynamic pixels of `frame` at `pose`, from the sources the config enables and the
+    /// precomputed masks; `None` when there is no source.
+    fn detect_dynamic(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
         let t = Instant::now();
+        let mut mask = self.precomputed_mask(frame)?;
+        if self.config.perception.geometric {
+            let geometric = self.geometric(frame, pose)?;
+            mask = Some(match mask {
+                Some(m) => perception::union([&m, &geometric], m.width(), m.height())?,
+                None => geometric,
+            });
+        }
+        self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(mask)
+    }
+
+    /// The network-free check against the background rendered at `pose`.
+    fn geometric(&mut self, frame: &Frame, pose: &Pose) -> Result<Mask> {
         let model = self.background.tracking_model();
         let out = self.raster.render(
             &model,
@@ -163,9 +191,38 @@ impl Pipeline {
             depth: &depth,
             alpha: &out.alpha,
         };
-        let mask = geometric_mask(frame, &view, &cfg.geometric_check)?;
-        self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok(Some(mask))
+        Ok(geometric_mask(
+            frame,
+            &view,
+            &self.config.perception.geometric_check,
+        )?)
+    }
+
+    /// Every precomputed instance of the frame's timestamp, at the processing resolution and
+    /// with the configured margin.
+    fn precomputed_mask(&self, frame: &Frame) -> Result<Option<Mask>> {
+        let Some(masks) = &self.precomputed else {
+            return Ok(None);
+        };
+        let instances = masks.instances(frame.timestamp_s, PRECOMPUTED_MAX_DIFFERENCE_S)?;
+        let (w, h) = frame.depth.size();
+        let mut all = Image::new(w, h, false);
+        for inst in &instances {
+            let m = downscale_any(&inst.mask, (w, h)).ok_or_else(|| {
+                crate::Error::Invalid(format!(
+                    "a precomputed mask of {:?} px does not divide into frames of {:?} px",
+                    inst.mask.size(),
+                    (w, h)
+                ))
+            })?;
+            for (a, b) in all.as_mut_slice().iter_mut().zip(m.as_slice()) {
+                *a |= *b;
+            }
+        }
+        Ok(Some(perception::geometric::dilate(
+            &all,
+            self.config.perception.precomputed_margin_px,
+        )))
     }
 
     /// Stage 1: the pose of `frame` from the background alone.
@@ -270,9 +327,17 @@ impl Pipeline {
             .unwrap_or(Pose::IDENTITY);
         let t = Instant::now();
         let timestamp = frame.timestamp_s;
+        // Without a background only offline masks can tell what moves in the first frame.
+        let dynamic = self.precomputed_mask(&frame)?;
+        let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
+        let observation = match &dynamic {
+            Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
+            _ => Observation::from(frame),
+        };
+        self.dynamic = dynamic;
         let loss = self.background.initialize(
             self.raster.as_mut(),
-            frame.into(),
+            observation,
             pose,
             &self.config.mapping,
         )?;
@@ -284,7 +349,7 @@ impl Pipeline {
             tracked: first,
             keyframe: true,
             mapping_loss: Some(loss),
-            dynamic_fraction: 0.0,
+            dynamic_fraction,
         })
     }
 
@@ -295,7 +360,7 @@ impl Pipeline {
     /// A render error.
     pub fn keyframe_psnr(&mut self) -> Result<Option<KeyframePsnr>> {
         let map = self.background();
-        let mut psnrs = Vec::new();
+        let (mut all, mut stat) = (Vec::new(), Vec::new());
         for m in self.background.local_maps() {
             for kf in &m.keyframes {
                 let out = self.raster.render(
@@ -303,12 +368,19 @@ impl Pipeline {
                     &Camera::from_world_pose(kf.frame.intrinsics, kf.pose),
                     &RenderOptions::default(),
                 )?;
-                psnrs.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
+                all.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
+                stat.push(eval::psnr(
+                    &out.color,
+                    &kf.frame.rgb,
+                    kf.static_mask.as_ref(),
+                )?);
             }
         }
-        Ok((!psnrs.is_empty()).then(|| KeyframePsnr {
-            mean_db: psnrs.iter().sum::<f64>() / psnrs.len() as f64,
-            keyframes: psnrs.len(),
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        Ok((!all.is_empty()).then(|| KeyframePsnr {
+            mean_db: mean(&all),
+            static_mean_db: mean(&stat),
+            keyframes: all.len(),
         }))
     }
 
@@ -341,6 +413,26 @@ impl Pipeline {
     pub fn background(&self) -> GaussianCloud {
         self.background.cloud()
     }
+}
+
+/// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).
+const PRECOMPUTED_MAX_DIFFERENCE_S: f64 = 0.02;
+
+/// `mask` at `size`, an integer factor smaller: a pixel is set when any pixel of its block is
+/// (a dynamic edge stays dynamic); `None` when the sizes do not divide.
+fn downscale_any(mask: &Mask, (w, h): (u32, u32)) -> Option<Mask> {
+    let (mw, mh) = mask.size();
+    if w == 0 || h == 0 || mw % w != 0 || mh % h != 0 || mw / w != mh / h {
+        return None;
+    }
+    let f = mw / w;
+    let data = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            (0..f * f).any(|k| *mask.get(x * f + k % f, y * f + k / f))
+        })
+        .collect();
+    Some(Image::from_vec(w, h, data).expect("sized"))
 }
 
 /// `frame` with the depth of `dynamic` pixels invalid, so stage 1 does not use them.

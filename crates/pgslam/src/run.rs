@@ -1,6 +1,7 @@
 //! The one run loop: frames from any [`FrameSource`] through a [`Pipeline`], with a typed
 //! [`RunSummary`]. `pgslam run` and `cargo xtask eval` (through the binary) both use it.
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use datasets::FrameSource;
@@ -9,13 +10,16 @@ use eval::AteOptions;
 use crate::pipeline::KeyframePsnr;
 use crate::{Error, FrameReport, Pipeline, Result};
 
-/// Which frames of the source a run processes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which frames of the source a run processes, and what it writes per frame.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RunOptions {
     /// Use every `stride`-th frame (≥ 1).
     pub stride: usize,
     /// Process at most this many frames (after the stride).
     pub max_frames: Option<usize>,
+    /// Write each frame's dynamic mask here as `<timestamp>.png` (8-bit, 255 = dynamic, at the
+    /// processing resolution); frames for which no mask source ran get no file.
+    pub save_masks: Option<PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -23,6 +27,7 @@ impl Default for RunOptions {
         Self {
             stride: 1,
             max_frames: None,
+            save_masks: None,
         }
     }
 }
@@ -118,8 +123,12 @@ pub struct RunSummary {
     pub loops_closed: Vec<LoopSummary>,
     /// Keyframes over all local maps.
     pub keyframes: usize,
-    /// Mean keyframe PSNR of the background map, dB.
+    /// Mean keyframe PSNR of the background map over all pixels, dB.
     pub keyframe_psnr_db: Option<f64>,
+    /// … over the static pixels only, dB.
+    pub keyframe_psnr_static_db: Option<f64>,
+    /// Mean fraction of the pixels marked dynamic.
+    pub dynamic_fraction: f64,
     /// ATE against the ground truth ([`ATE_CONVENTION`]), when the source has one.
     pub ate: Option<AteSummary>,
 }
@@ -145,6 +154,12 @@ pub fn run<S: FrameSource>(
     opts: &RunOptions,
     on_frame: &mut dyn FnMut(&FrameProgress),
 ) -> Result<Run> {
+    if let Some(dir) = &opts.save_masks {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            path: dir.clone(),
+            source,
+        })?;
+    }
     if opts.stride == 0 {
         return Err(Error::Invalid("the stride must be at least 1".into()));
     }
@@ -162,7 +177,7 @@ pub fn run<S: FrameSource>(
         )));
     }
     let start = Instant::now();
-    let (mut io_ms, mut failures) = (0.0, 0usize);
+    let (mut io_ms, mut failures, mut dynamic_sum) = (0.0, 0usize, 0.0);
     for (n, &i) in indices.iter().enumerate() {
         let t = Instant::now();
         let frame = source.frame(i).map_err(|e| Error::Frame {
@@ -171,8 +186,13 @@ pub fn run<S: FrameSource>(
             source: Box::new(e),
         })?;
         io_ms += t.elapsed().as_secs_f64() * 1e3;
+        let timestamp_s = frame.timestamp_s;
         let report = pipeline.process(frame)?;
         failures += usize::from(!report.tracked);
+        dynamic_sum += report.dynamic_fraction;
+        if let Some(dir) = &opts.save_masks {
+            save_mask(dir, timestamp_s, pipeline.latest_dynamic_mask())?;
+        }
         on_frame(&FrameProgress {
             processed: n + 1,
             total: indices.len(),
@@ -209,9 +229,25 @@ pub fn run<S: FrameSource>(
         loops_closed: pipeline.loops().iter().map(loop_summary).collect(),
         keyframes: pipeline.local_maps().map(|m| m.keyframes.len()).sum(),
         keyframe_psnr_db: psnr.map(|p: KeyframePsnr| p.mean_db),
+        keyframe_psnr_static_db: psnr.map(|p| p.static_mean_db),
+        dynamic_fraction: dynamic_sum / indices.len() as f64,
         ate,
     };
     Ok(Run { pipeline, summary })
+}
+
+/// Writes `mask` as `dir/<timestamp>.png`, 255 where dynamic.
+fn save_mask(dir: &Path, timestamp_s: f64, mask: Option<&splat_core::Mask>) -> Result<()> {
+    let Some(m) = mask else {
+        return Ok(());
+    };
+    let (w, h) = m.size();
+    let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([255 * u8::from(*m.get(x, y))]));
+    let path = dir.join(format!("{timestamp_s:.6}.png"));
+    img.save(&path).map_err(|e| Error::Io {
+        path,
+        source: std::io::Error::other(e),
+    })
 }
 
 fn ate_summary(a: &eval::Ate) -> AteSummary {

@@ -330,3 +330,51 @@ fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
     let a = ate_of(&seq, PipelineConfig::default(), 120);
     assert!(a < 0.15, "Bonn crowd ATE {a} m");
 }
+
+#[test]
+fn precomputed_masks_keep_the_person_out_and_a_missing_mask_is_an_error() {
+    let dir = std::env::temp_dir().join(format!("pgslam-premasks-{}", std::process::id()));
+    let synth = synthetic::SynthConfig {
+        preset: synthetic::ScenePreset::WalkingHuman,
+        frames: 60,
+        width: 320,
+        height: 240,
+        ..synthetic::SynthConfig::default()
+    };
+    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let mut cfg = PipelineConfig {
+        resolution: pgslam::Resolution::Full,
+        ..PipelineConfig::default()
+    };
+    cfg.perception.geometric = false;
+    let masks = || perception::PrecomputedMasks::open(&dir.join("masks")).unwrap();
+    let mut p = Pipeline::new(cfg).unwrap().with_precomputed_masks(masks());
+    for f in seq.frames() {
+        p.process(f.unwrap()).unwrap();
+    }
+    let gt = seq.groundtruth.as_ref().unwrap();
+    let masked = ate(gt, p.trajectory(), &AteOptions::TUM)
+        .unwrap()
+        .stats
+        .rmse;
+    let unmasked = ate_of(&seq, cfg, 60);
+    eprintln!(
+        "walking_human, ground-truth masks: ATE {:.2} cm, without {:.2} cm",
+        100.0 * masked,
+        100.0 * unmasked
+    );
+    // Measured: 0.47 cm with the ground-truth masks, 15.8 cm without any mask.
+    assert!(masked < 0.02, "ATE with precomputed masks {masked} m");
+    assert!(unmasked > 5.0 * masked, "{unmasked} m vs {masked} m");
+    // A frame whose mask file is gone stops the run, naming the folder.
+    let first = seq.entries[0].timestamp_s;
+    std::fs::remove_file(dir.join("masks").join(format!("{first:.6}.png"))).unwrap();
+    let mut p = Pipeline::new(cfg).unwrap().with_precomputed_masks(masks());
+    let e = p
+        .process(seq.frame(0).unwrap())
+        .and_then(|_| p.process(seq.frame(0).unwrap()));
+    let e = e.unwrap_err().to_string();
+    assert!(e.contains("masks") && e.contains("no mask"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
