@@ -7,18 +7,12 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-fn metadata() -> serde_json::Value {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+/// The standard output of `cargo ARGS…` run at the workspace root.
+fn cargo(args: &[&str]) -> Vec<u8> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--offline",
-            "--no-deps",
-        ])
-        .current_dir(&root)
+        .args(args)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
         .output()
         .unwrap();
     assert!(
@@ -26,7 +20,18 @@ fn metadata() -> serde_json::Value {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap()
+    out.stdout
+}
+
+fn metadata() -> serde_json::Value {
+    let out = cargo(&[
+        "metadata",
+        "--format-version",
+        "1",
+        "--offline",
+        "--no-deps",
+    ]);
+    serde_json::from_slice(&out).unwrap()
 }
 
 /// Workspace member → its normal (non-dev, non-build) dependencies that are members too.
@@ -87,27 +92,17 @@ fn documented(names: &BTreeSet<String>) -> Vec<(String, BTreeSet<String>)> {
 /// The crates `cargo build -p root` builds as normal dependencies (`cargo tree -e normal`,
 /// which resolves features for `root` alone, as that build does).
 fn tree(root: &str) -> BTreeSet<String> {
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let out = std::process::Command::new(cargo)
-        .args([
-            "tree",
-            "--offline",
-            "-e",
-            "normal",
-            "--prefix",
-            "none",
-            "-p",
-            root,
-        ])
-        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout)
+    let out = cargo(&[
+        "tree",
+        "--offline",
+        "-e",
+        "normal",
+        "--prefix",
+        "none",
+        "-p",
+        root,
+    ]);
+    String::from_utf8(out)
         .unwrap()
         .lines()
         .filter_map(|l| l.split_whitespace().next().map(str::to_string))

@@ -154,18 +154,11 @@ fn grow(
     let mut out = seeds.to_vec();
     let mut stack: Vec<usize> = (0..wu * hu).filter(|&i| seeds[i]).collect();
     while let Some(i) = stack.pop() {
-        let (x, y) = (i % wu, i / wu);
         let di = depth[i];
         if !(di > 0.0) {
             continue;
         }
-        let neighbours = [
-            (x > 0).then(|| i - 1),
-            (x + 1 < wu).then(|| i + 1),
-            (y > 0).then(|| i - wu),
-            (y + 1 < hu).then(|| i + wu),
-        ];
-        for j in neighbours.into_iter().flatten() {
+        for j in neighbours4(i, wu, hu) {
             let dj = depth[j];
             if !out[j] && growable[j] && dj > 0.0 && (dj - di).abs() <= cfg.grow_ratio * di.min(dj)
             {
@@ -175,6 +168,19 @@ fn grow(
         }
     }
     out
+}
+
+/// The 4-neighbours of pixel `i` in a `w`×`h` image.
+fn neighbours4(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % w, i / w);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < w).then(|| i + 1),
+        (y > 0).then(|| i - w),
+        (y + 1 < h).then(|| i + w),
+    ]
+    .into_iter()
+    .flatten()
 }
 
 /// Removes 4-connected regions smaller than `min_fraction` of the image.
@@ -193,14 +199,7 @@ fn drop_small(mask: &[bool], (w, h): (u32, u32), min_fraction: f32) -> Vec<bool>
         seen[start] = true;
         while let Some(i) = stack.pop() {
             region.push(i);
-            let (x, y) = (i % wu, i / wu);
-            let neighbours = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < wu).then(|| i + 1),
-                (y > 0).then(|| i - wu),
-                (y + 1 < hu).then(|| i + wu),
-            ];
-            for j in neighbours.into_iter().flatten() {
+            for j in neighbours4(i, wu, hu) {
                 if mask[j] && !seen[j] {
                     seen[j] = true;
                     stack.push(j);

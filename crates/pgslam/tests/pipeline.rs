@@ -270,7 +270,23 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Runs the pipeline at full resolution over `seq` and returns its ATE (m).
+/// A synthetic walking_human sequence (seed 7, 320×240) of `frames` frames in a temporary
+/// folder named after `name`, opened.
+fn walking_human(frames: usize, name: &str) -> (PathBuf, Sequence) {
+    let dir = std::env::temp_dir().join(format!("pgslam-{name}-{}", std::process::id()));
+    let synth = synthetic::SynthConfig {
+        preset: synthetic::ScenePreset::WalkingHuman,
+        frames,
+        width: 320,
+        height: 240,
+        ..synthetic::SynthConfig::default()
+    };
+    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    (dir, seq)
+}
+
+/// Runs the pipeline over `seq` and returns its ATE (m).
 fn ate_of(seq: &Sequence, cfg: PipelineConfig, frames: usize) -> f64 {
     let mut p = Pipeline::new(cfg).unwrap();
     for f in seq.frames().take(frames) {
@@ -288,16 +304,7 @@ fn ate_of(seq: &Sequence, cfg: PipelineConfig, frames: usize) -> f64 {
 
 #[test]
 fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
-    let dir = std::env::temp_dir().join(format!("pgslam-walking-{}", std::process::id()));
-    let synth = synthetic::SynthConfig {
-        preset: synthetic::ScenePreset::WalkingHuman,
-        frames: 90,
-        width: 320,
-        height: 240,
-        ..synthetic::SynthConfig::default()
-    };
-    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let (dir, seq) = walking_human(90, "walking");
     let full = PipelineConfig {
         resolution: pgslam::Resolution::Full,
         ..PipelineConfig::default()
@@ -333,16 +340,7 @@ fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
 
 #[test]
 fn precomputed_masks_keep_the_person_out_and_a_missing_mask_is_an_error() {
-    let dir = std::env::temp_dir().join(format!("pgslam-premasks-{}", std::process::id()));
-    let synth = synthetic::SynthConfig {
-        preset: synthetic::ScenePreset::WalkingHuman,
-        frames: 60,
-        width: 320,
-        height: 240,
-        ..synthetic::SynthConfig::default()
-    };
-    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let (dir, seq) = walking_human(60, "premasks");
     let mut cfg = PipelineConfig {
         resolution: pgslam::Resolution::Full,
         ..PipelineConfig::default()
