@@ -1,5 +1,6 @@
 //! The per-frame loop of PG-SLAM (the paper's algorithm box).
 
+use std::borrow::Cow;
 use std::time::Instant;
 
 use datasets::Trajectory;
@@ -435,19 +436,19 @@ fn downscale_any(mask: &Mask, (w, h): (u32, u32)) -> Option<Mask> {
     Some(Image::from_vec(w, h, data).expect("sized"))
 }
 
-/// `frame` with the depth of `dynamic` pixels invalid, so stage 1 does not use them.
-fn without(frame: &Frame, dynamic: Option<&Mask>) -> Frame {
+/// `frame` with the depth of `dynamic` pixels invalid, so stage 1 does not use them (the frame
+/// itself, uncopied, when there is no mask).
+fn without<'a>(frame: &'a Frame, dynamic: Option<&Mask>) -> Cow<'a, Frame> {
+    let Some(d) = dynamic.filter(|d| d.size() == frame.depth.size()) else {
+        return Cow::Borrowed(frame);
+    };
     let mut f = frame.clone();
-    if let Some(d) = dynamic
-        && d.size() == f.depth.size()
-    {
-        for (z, &m) in f.depth.as_mut_slice().iter_mut().zip(d.as_slice()) {
-            if m {
-                *z = 0.0;
-            }
+    for (z, &m) in f.depth.as_mut_slice().iter_mut().zip(d.as_slice()) {
+        if m {
+            *z = 0.0;
         }
     }
-    f
+    Cow::Owned(f)
 }
 
 /// Fraction of `mask`'s pixels that are set.
