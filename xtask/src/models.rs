@@ -1,6 +1,8 @@
-//! `cargo xtask models`: checks the committed MediaPipe ONNX files against `SHA256SUMS`, or
-//! (`--convert`) reruns their conversion from the mediapipe wheel (`models/mediapipe/convert.py`,
-//! which verifies against TFLite and rewrites the checksums).
+//! `cargo xtask models`: checks the committed ONNX files (`models/mediapipe/`,
+//! `models/human-models/`) against their `SHA256SUMS`, or (`--convert`) reruns the MediaPipe
+//! conversion from the mediapipe wheel (`models/mediapipe/convert.py`, which verifies against
+//! TFLite and rewrites the checksums). MoveNet's conversion needs the npm package and is run by
+//! hand (`models/human-models/README.md`).
 
 use std::path::{Path, PathBuf};
 
@@ -21,13 +23,26 @@ pub struct ModelsArgs {
     wheel: Option<PathBuf>,
 }
 
-/// The committed models folder.
-pub fn dir() -> PathBuf {
+/// The committed MediaPipe models folder.
+fn mediapipe_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/mediapipe")
 }
 
-/// Checks every file listed in `SHA256SUMS`; returns how many.
-pub fn verify(dir: &Path) -> anyhow::Result<usize> {
+/// Every committed models folder with a `SHA256SUMS`.
+fn dirs() -> [PathBuf; 2] {
+    [
+        mediapipe_dir(),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/human-models"),
+    ]
+}
+
+/// Checks every committed model against its folder's `SHA256SUMS`; returns how many.
+pub fn verify_all() -> anyhow::Result<usize> {
+    dirs().iter().map(|d| verify(d)).sum()
+}
+
+/// Checks every file listed in `dir/SHA256SUMS`; returns how many.
+fn verify(dir: &Path) -> anyhow::Result<usize> {
     let sums = dir.join("SHA256SUMS");
     let text =
         std::fs::read_to_string(&sums).with_context(|| format!("reading {}", sums.display()))?;
@@ -51,8 +66,8 @@ pub fn verify(dir: &Path) -> anyhow::Result<usize> {
 
 /// Runs `cargo xtask models`.
 pub fn run(a: &ModelsArgs) -> anyhow::Result<()> {
-    let dir = dir();
     if a.convert {
+        let dir = mediapipe_dir();
         let mut cmd = std::process::Command::new(&a.python);
         cmd.arg(dir.join("convert.py")).arg("--out").arg(&dir);
         if let Some(w) = &a.wheel {
@@ -66,7 +81,7 @@ pub fn run(a: &ModelsArgs) -> anyhow::Result<()> {
         })?;
         anyhow::ensure!(status.success(), "convert.py failed ({status})");
     }
-    let n = verify(&dir)?;
-    println!("{n} models in {} match SHA256SUMS", dir.display());
+    let n = verify_all()?;
+    println!("{n} models in models/mediapipe and models/human-models match SHA256SUMS");
     Ok(())
 }

@@ -17,7 +17,7 @@ pub struct SetupArgs {
 
 /// Runs `cargo xtask setup`.
 pub fn run(a: &SetupArgs) -> anyhow::Result<()> {
-    let n = crate::models::verify(&crate::models::dir())?;
+    let n = crate::models::verify_all()?;
     println!("models: {n} files match SHA256SUMS");
     let lib = ort_env::setup_location().context("no home folder to install ONNX Runtime into")?;
     if lib.is_file() {

@@ -84,6 +84,32 @@ impl BackgroundMap {
         }
     }
 
+    /// Removes the active map's ghosts in a frame ([`crate::ghosts`]): `depth` is the raw
+    /// observed depth, `dynamic` the frame's dynamic pixels, `pose` its `world_from_camera`.
+    /// Returns how many Gaussians were removed.
+    ///
+    /// # Panics
+    /// Before the first [`BackgroundMap::initialize`], or for depth, mask and intrinsics of
+    /// different sizes.
+    pub fn remove_ghosts(
+        &mut self,
+        pose: &Pose,
+        intrinsics: &splat_core::Intrinsics,
+        depth: &splat_core::DepthImage,
+        dynamic: &splat_core::Mask,
+        cfg: &MappingConfig,
+    ) -> usize {
+        if !cfg.ghosts.enabled {
+            return 0;
+        }
+        let map = self
+            .active
+            .as_mut()
+            .expect("the background map is initialised first");
+        let ghost = crate::ghosts(&map.cloud, pose, intrinsics, depth, dynamic, &cfg.ghosts);
+        map.remove(&ghost)
+    }
+
     /// Whether a keyframe at `pose` should begin a new local map
     /// ([`LocalMap::needs_new_map`]).
     pub fn needs_new_map(&self, pose: &Pose, cfg: &MappingConfig) -> bool {

@@ -3,7 +3,7 @@
 use splat_core::loss::AppearanceWeights;
 use splat_core::optim::GroupRates;
 
-use crate::{DensifyConfig, LoopClosureConfig, MapAlignConfig};
+use crate::{DensifyConfig, GhostConfig, LoopClosureConfig, MapAlignConfig};
 
 /// Mapping options (TOML section `[mapping]`). Measured choices are in `docs/tuning.md`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -36,6 +36,8 @@ pub struct MappingConfig {
     pub align: MapAlignConfig,
     /// Loop closure between non-consecutive local maps.
     pub loop_closure: LoopClosureConfig,
+    /// Removal of Gaussians that something moving left behind (`[mapping.ghosts]`).
+    pub ghosts: GhostConfig,
 }
 
 impl Default for MappingConfig {
@@ -59,6 +61,7 @@ impl Default for MappingConfig {
             new_map_rotation_deg: 50.0,
             align: MapAlignConfig::default(),
             loop_closure: LoopClosureConfig::default(),
+            ghosts: GhostConfig::default(),
         }
     }
 }

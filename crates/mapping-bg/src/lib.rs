@@ -22,6 +22,9 @@
 //!   by a pose graph on their anchors ([`distribute_correction`]).
 //! - **Background map** ([`BackgroundMap`]): the local maps of a run, where each began, and the
 //!   [`Correction`]s that alignment and loop closure make to the trajectory.
+//! - **Ghosts** ([`ghosts`]): Gaussians of something that moved away (a person who stood
+//!   still and got mapped) float in free space in front of what the dynamic pixels now see,
+//!   and are removed.
 //! - **Densification policy** ([`densify`]): where Gaussians are added and which are pruned,
 //!   apart from any map, so the foreground maps reuse it.
 
@@ -29,6 +32,7 @@ mod align;
 mod background;
 mod config;
 pub mod densify;
+mod ghosts;
 mod local_map;
 mod loop_closure;
 mod observation;
@@ -37,6 +41,7 @@ pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_clou
 pub use background::{BackgroundMap, Correction};
 pub use config::MappingConfig;
 pub use densify::DensifyConfig;
+pub use ghosts::{GhostConfig, ghosts};
 pub use local_map::{Keyframe, LocalMap};
 pub use loop_closure::{
     LoopClosure, LoopClosureConfig, detect_loop, distribute_correction, local_map_fit,

@@ -171,6 +171,17 @@ impl LocalMap {
         }
     }
 
+    /// Removes the Gaussians `ghost` marks, with their optimiser state; returns how many.
+    pub fn remove(&mut self, ghost: &[bool]) -> usize {
+        let keep: Vec<bool> = ghost.iter().map(|g| !g).collect();
+        let removed = keep.iter().filter(|k| !**k).count();
+        if removed > 0 {
+            self.cloud.retain(&keep);
+            self.adam.retain(&keep);
+        }
+        removed
+    }
+
     /// Removes nearly transparent and oversized Gaussians ([`densify::prune`]).
     pub fn prune(&mut self, cfg: &MappingConfig) {
         densify::prune(&mut self.cloud, &mut self.adam, &cfg.densify);

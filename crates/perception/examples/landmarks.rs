@@ -3,8 +3,8 @@
 //! ```text
 //! cargo run --release -p perception --example landmarks -- RGB.png [--box x0,y0,x1,y1] [--json]
 //! ```
-//! Without `--box`, persons are found by the selfie mask (as `segment` does) and each one's
-//! box is cropped. `--json` prints one JSON array of poses: `image` (pixels), `z`,
+//! Without `--box`, persons are found by the person detector (as `segment` does) and each
+//! one's box is cropped. `--json` prints one JSON array of poses: `image` (pixels), `z`,
 //! `visibility`, `presence`, `world` (metres, hip-centred), `pose_presence`, `root_2d`, `crop`.
 
 use std::path::PathBuf;
@@ -57,7 +57,7 @@ fn run() -> Result<(), String> {
             .map_err(|e| e.to_string())?
             .persons
             .into_iter()
-            .map(|p| p.landmarks)
+            .filter_map(|p| p.landmarks)
             .collect(),
     };
     if json {

@@ -3,10 +3,10 @@
 //! ```text
 //! cargo run --release -p perception --example segment -- RGB.png [--depth D.png] [--depth-scale 5000] [--fy 525] --out MASK.png
 //! ```
-//! MASK.png holds one id per pixel (0 = none, 1… = persons, largest first; 8-bit, or 16-bit
-//! beyond 255 persons). One line per person goes to stdout, and the timing to stderr. Depth is a
+//! MASK.png holds one id per pixel (0 = none, 1… = persons, highest detector score first; 8-bit, or 16-bit
+//! beyond 255 persons). One line per person and the masked fraction go to stdout, and the timing to stderr. Depth is a
 //! 16-bit PNG in units of 1/`--depth-scale` m (TUM: 5000), 0 = invalid; `--fy` is the focal
-//! length in pixels that sizes candidates in metres (TUM's nominal 525 by default).
+//! length in pixels that sizes masks in metres (TUM's nominal 525 by default).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -71,15 +71,24 @@ fn run() -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", out.display()))?;
     for (k, p) in det.persons.iter().enumerate() {
         println!(
-            "person {}: {} px, box {:?}, selfie probability {:.3}, pose presence {:.3}, root {:?}",
+            "person {}: {} px, box {:?}, detector score {:.3}, pose presence {}, root {}",
             k + 1,
             p.instance.area(),
             p.instance.bbox(),
-            p.instance.score,
-            p.landmarks.pose_presence,
-            p.landmarks.root_2d()
+            p.detection.score,
+            p.landmarks
+                .as_ref()
+                .map_or("-".into(), |l| format!("{:.3}", l.pose_presence)),
+            p.landmarks
+                .as_ref()
+                .map_or("-".into(), |l| format!("{:?}", l.root_2d())),
         );
     }
+    let masked: usize = instances.iter().map(perception::Instance::area).sum();
+    println!(
+        "masked {:.2} % of the pixels",
+        100.0 * masked as f64 / f64::from(w * h)
+    );
     eprintln!(
         "{} persons ({} candidates rejected) in {ms:.1} ms → {}",
         det.persons.len(),

@@ -110,7 +110,7 @@ fn bilinear(map: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
 }
 
 /// Bilinear colour at pixel-centre coordinates; black beyond half a pixel outside.
-fn bilinear_rgb(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
+pub(crate) fn bilinear_rgb(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let (x0, y0) = (x.floor() as i64, y.floor() as i64);
     let (fx, fy) = (x - x0 as f32, y - y0 as f32);

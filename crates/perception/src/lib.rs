@@ -2,12 +2,13 @@
 //! landmarks, rigid items from motion, or masks computed offline — with stable ids over time.
 //!
 //! # Sources of instances
-//! - [`PersonDetector`]: MediaPipe selfie segmentation (person probability, letterboxed),
-//!   split into depth-connected components, each verified and posed by BlazePose landmarks on
-//!   its box ([`landmarks`]: 2D landmarks, visibility, 3D world landmarks in metres, the root
-//!   position of the paper's real-scale rule). Both networks are Apache-2.0 MediaPipe models
-//!   converted to ONNX (`models/mediapipe/`, reproducibly by `convert.py`), run by ONNX
-//!   Runtime through `ort-env`.
+//! - [`PersonDetector`]: a person detector first ([`MultiPose`], MoveNet MultiPose: up to six
+//!   people with boxes and keypoints), then each person's mask inside its box from depth
+//!   components and selfie segmentation ([`box_mask`]), and BlazePose landmarks on the box
+//!   ([`landmarks`]: 2D landmarks, visibility, 3D world landmarks in metres, the root position
+//!   of the paper's real-scale rule). The networks are Apache-2.0 models converted to ONNX
+//!   (`models/human-models/`, `models/mediapipe/`, reproducibly by their `convert.py`), run by
+//!   ONNX Runtime through `ort-env`.
 //! - [`motion`]: items without any network — pixels whose optical flow disagrees with the
 //!   flow the camera motion induces at their depth, grouped by depth-connected components,
 //!   plus items already tracked.
@@ -22,12 +23,13 @@
 //! # fn f(frame: &splat_core::Frame) -> perception::Result<()> {
 //! let detector = perception::PersonDetector::load_default(Default::default())?;
 //! for p in detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?.persons {
-//!     println!("person of {} px, root at {:?}", p.instance.area(), p.landmarks.root_2d());
+//!     println!("person of {} px, score {:.2}", p.instance.area(), p.detection.score);
 //! }
 //! # Ok(()) }
 //! ```
 
 mod associate;
+pub mod box_mask;
 pub mod components;
 mod crop;
 mod error;
@@ -36,17 +38,20 @@ mod instance;
 pub mod landmarks;
 mod models;
 pub mod motion;
+pub mod multipose;
 mod network;
 mod persons;
 mod precomputed;
 mod segment;
 
 pub use associate::{InstanceTracker, InstanceTrackerConfig, Track, TrackEvents, warp_mask};
+pub use box_mask::{BoxMaskConfig, box_mask};
 pub use error::{Error, Result};
 pub use geometric::{BackgroundView, GeometricConfig, geometric_mask};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
-pub use models::{MODELS_ENV, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
+pub use models::{MODELS_ENV, MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
+pub use multipose::{MultiPose, PoseBox};
 pub use persons::{Detection, Person, PersonConfig, PersonDetector, Rejection};
 pub use precomputed::PrecomputedMasks;
 pub use segment::PersonSegmenter;

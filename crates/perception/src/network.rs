@@ -1,13 +1,13 @@
-//! One loaded network with the contract pgslam's converted MediaPipe models share: a single
-//! input `image` ([1, 256, 256, 3] float RGB in [0, 1], NHWC) and named float outputs of fixed
-//! shapes (`models/mediapipe/README.md`).
+//! One loaded network with the contract pgslam's converted models share: a single NHWC input
+//! `image` (MediaPipe: [1, 256, 256, 3] float RGB in [0, 1]; MoveNet: int32 RGB 0–255) and
+//! named float outputs of fixed shapes (`models/*/README.md`).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use ndarray::Array4;
 use ort_env::ort::session::Session;
-use ort_env::ort::value::Tensor;
+use ort_env::ort::value::{PrimitiveTensorElementType, Tensor};
 
 use crate::{Error, Result};
 
@@ -37,7 +37,10 @@ impl Network {
     }
 
     /// Runs on `input` and returns each output in `outputs` (name, expected shape), flat.
-    pub fn run(&self, input: Array4<f32>, outputs: &[(&str, &[i64])]) -> Result<Vec<Vec<f32>>> {
+    pub fn run<T>(&self, input: Array4<T>, outputs: &[(&str, &[i64])]) -> Result<Vec<Vec<f32>>>
+    where
+        T: PrimitiveTensorElementType + Clone + std::fmt::Debug + 'static,
+    {
         let t = Tensor::from_array(input).map_err(|e| contract(&self.path, e))?;
         let mut session = self
             .session

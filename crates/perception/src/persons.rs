@@ -1,83 +1,95 @@
-//! Person instances (§IV-A needs their masks and an initial pose): selfie-segmentation
-//! probability, thresholded and split into depth-connected components; each component's box
-//! is cropped for BlazePose, and only components the landmark model also calls a person
-//! (pose presence) are kept — the selfie model, trained on selfies, marks person-like blobs in
-//! empty rooms, and this check is what keeps it quiet there.
+//! Person instances (§IV-A needs their masks and an initial pose). A person *detector* decides
+//! where people are: MoveNet MultiPose gives boxes, scores and keypoints over the whole frame.
+//! Inside each box the mask is the depth region at the person's depth, filled by the selfie
+//! model where depth has holes ([`box_mask`]); BlazePose can add 33 landmarks on the box for the
+//! body-model fit. Selfie segmentation alone is not used to find people: trained on selfies, it
+//! marks person-like blobs in empty rooms and misses people seen from behind.
 
 use std::path::Path;
 
 use splat_core::{DepthImage, Image, Intrinsics, Mask, RgbImage};
 
-use crate::components::{ComponentConfig, depth_components};
+use crate::box_mask::{BoxMaskConfig, box_mask};
 use crate::landmarks::{BodyLandmarks, PoseLandmarker, crop_for_box};
-use crate::models::{POSE_LANDMARK, SELFIE_SEGMENTATION};
+use crate::models::{MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION};
+use crate::multipose::{MultiPose, PoseBox};
 use crate::segment::PersonSegmenter;
-use crate::{Class, Error, Instance, Result, bbox};
+use crate::{Class, Error, Instance, Result, area, bbox};
 
-/// Thresholds of person detection.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+/// Thresholds and options of person detection.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PersonConfig {
-    /// Pixels with selfie probability at least this are person candidates.
-    pub min_probability: f32,
-    /// Candidates whose crop BlazePose scores below this are rejected.
-    pub min_pose_presence: f32,
-    /// With depth: candidates whose box is shorter than this (m, box height × median depth /
-    /// fy) are rejected — a body part too small to map as a person.
+    /// MoveNet boxes scoring at least this are people. Chosen on data: on the person-free
+    /// fr1_rpy frames the highest score was 0.43 (a chair and desk); people on Bonn `crowd`
+    /// scored 0.41–0.77, most above 0.45 (the frames a person is missed are left to the
+    /// geometric check).
+    pub min_score: f32,
+    /// With depth: masks whose box is shorter than this (m, box height × median depth / fy)
+    /// are rejected; 0 keeps every size (people cut by the border are short).
     pub min_height_m: f32,
-    /// With depth: candidates taller than this (m) are rejected (walls, doors).
+    /// With depth: masks taller than this (m) are rejected (walls, doors).
     pub max_height_m: f32,
-    /// How candidate pixels are split and cleaned.
-    pub components: ComponentConfig,
+    /// Masks smaller than this fraction of the frame are dropped.
+    pub min_area_fraction: f32,
+    /// Refine the masks with selfie segmentation (fills depth holes at hair and edges).
+    pub selfie: bool,
+    /// Run BlazePose on each person's box for 33 landmarks (needed to fit the body model).
+    pub landmarks: bool,
+    /// How a box becomes a mask.
+    pub masks: BoxMaskConfig,
 }
 
 impl Default for PersonConfig {
     fn default() -> Self {
         Self {
-            min_probability: 0.5,
-            // Chosen on the tests' frames: people scored ≥ 0.73, false candidates in an
-            // empty office mostly < 0.6 (see the closing note of the perception issue).
-            min_pose_presence: 0.7,
-            min_height_m: 0.5,
+            min_score: 0.45,
+            min_height_m: 0.0,
             max_height_m: 2.5,
-            components: ComponentConfig {
-                min_area_fraction: 0.005,
-                ..ComponentConfig::default()
-            },
+            min_area_fraction: 0.002,
+            selfie: true,
+            landmarks: true,
+            masks: BoxMaskConfig::default(),
         }
     }
 }
 
-/// A detected person: mask and landmarks.
+/// A detected person.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Person {
-    /// The mask ([`Class::Person`]; score = mean selfie probability over it).
+    /// The mask ([`Class::Person`]; score = the detector's).
     pub instance: Instance,
-    /// BlazePose on the mask's box.
-    pub landmarks: BodyLandmarks,
+    /// The detector's box and 17 keypoints.
+    pub detection: PoseBox,
+    /// BlazePose on the box, when [`PersonConfig::landmarks`] is on.
+    pub landmarks: Option<BodyLandmarks>,
 }
 
 /// Everything one frame's detection saw, for diagnostics.
 #[derive(Clone, Debug)]
 pub struct Detection {
-    /// Accepted persons, largest first.
+    /// Accepted persons, highest score first.
     pub persons: Vec<Person>,
-    /// Candidate components rejected, with why.
-    pub rejected: Vec<(Instance, Rejection)>,
-    /// The selfie probability map.
-    pub probability: Image<f32>,
+    /// The detector's other candidates, with why they were not taken.
+    pub rejected: Vec<(PoseBox, Rejection)>,
+    /// The selfie probability map, when [`PersonConfig::selfie`] is on.
+    pub probability: Option<Image<f32>>,
 }
 
-/// Why a candidate was not taken for a person.
+/// Why a detector candidate was not taken for a person.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Rejection {
-    /// BlazePose's pose presence on its crop was this, below the threshold.
-    PosePresence(f32),
-    /// Its metric height (m) was outside the allowed range.
+    /// Its score was this, below [`PersonConfig::min_score`].
+    Score(f32),
+    /// Its mask's metric height (m) was outside the allowed range.
     Height(f32),
+    /// Its mask was smaller than [`PersonConfig::min_area_fraction`].
+    Area(usize),
 }
 
-/// Selfie segmentation + depth components + BlazePose verification.
+/// MoveNet MultiPose boxes + depth/selfie masks + (optionally) BlazePose landmarks.
 pub struct PersonDetector {
+    detector: MultiPose,
     segmenter: PersonSegmenter,
     landmarker: PoseLandmarker,
     /// Thresholds.
@@ -85,12 +97,14 @@ pub struct PersonDetector {
 }
 
 impl PersonDetector {
-    /// Loads both models from `models_dir` on the runtime at `runtime`.
+    /// Loads the three models from the models root `models_dir` (see [`crate::models_dir`]) on
+    /// the runtime at `runtime`.
     ///
     /// # Errors
     /// A missing or off-contract model, or a runtime that does not load.
     pub fn load(models_dir: &Path, runtime: &Path, config: PersonConfig) -> Result<Self> {
         Ok(Self {
+            detector: MultiPose::load(&models_dir.join(MULTIPOSE), runtime)?,
             segmenter: PersonSegmenter::load(&models_dir.join(SELFIE_SEGMENTATION), runtime)?,
             landmarker: PoseLandmarker::load(&models_dir.join(POSE_LANDMARK), runtime)?,
             config,
@@ -112,8 +126,8 @@ impl PersonDetector {
         &self.landmarker
     }
 
-    /// Persons in `rgb`; with `depth` (and the intrinsics it goes with) the masks are split
-    /// and cleaned by depth and candidates of implausible metric size are rejected.
+    /// Persons in `rgb`; with `depth` (and the intrinsics it goes with) each mask is the
+    /// person's depth region and masks of implausible metric size are rejected.
     ///
     /// # Errors
     /// A depth image or intrinsics of another size, or a model failure.
@@ -122,61 +136,71 @@ impl PersonDetector {
         rgb: &RgbImage,
         depth: Option<(&DepthImage, &Intrinsics)>,
     ) -> Result<Detection> {
+        let (w, h) = rgb.size();
         if let Some((d, k)) = depth {
-            if d.size() != rgb.size() || (k.width, k.height) != rgb.size() {
+            if d.size() != (w, h) || (k.width, k.height) != (w, h) {
                 return Err(Error::Input(format!(
                     "depth {:?}, intrinsics {}×{} and colour {:?} differ in size",
                     d.size(),
                     k.width,
                     k.height,
-                    rgb.size()
+                    (w, h)
                 )));
             }
         }
-        let probability = self.segmenter.probability(rgb)?;
-        let (w, h) = rgb.size();
-        let candidates = Image::from_vec(
-            w,
-            h,
-            probability
-                .as_slice()
-                .iter()
-                .map(|p| *p >= self.config.min_probability)
-                .collect(),
-        )?;
+        let cfg = &self.config;
+        let (candidates, mut rejected): (Vec<PoseBox>, Vec<PoseBox>) = self
+            .detector
+            .detect(rgb)?
+            .into_iter()
+            .partition(|p| p.score >= cfg.min_score);
+        let mut rejected: Vec<(PoseBox, Rejection)> = rejected
+            .drain(..)
+            .map(|p| (p, Rejection::Score(p.score)))
+            .collect();
+        let probability = if cfg.selfie && !candidates.is_empty() {
+            Some(self.segmenter.probability(rgb)?)
+        } else {
+            None
+        };
+        let min_area = (cfg.min_area_fraction * (w * h) as f32).ceil() as usize;
         let mut persons = Vec::new();
-        let mut rejected = Vec::new();
-        let depth_image = depth.map(|(d, _)| d);
-        for mask in depth_components(&candidates, depth_image, &self.config.components)? {
-            let Some(b) = bbox(&mask) else { continue };
-            let (sum, n) = mask
-                .as_slice()
-                .iter()
-                .zip(probability.as_slice())
-                .filter(|(m, _)| **m)
-                .fold((0.0f64, 0usize), |(s, n), (_, p)| {
-                    (s + f64::from(*p), n + 1)
-                });
-            let instance = Instance {
-                class: Class::Person,
-                mask,
-                score: (sum / n.max(1) as f64) as f32,
-            };
-            if let Some(height) = depth.and_then(|(d, k)| metric_height(&instance.mask, b, d, k)) {
-                if !(self.config.min_height_m..=self.config.max_height_m).contains(&height) {
-                    rejected.push((instance, Rejection::Height(height)));
+        for candidate in candidates {
+            let depth_image = depth.map(|(d, _)| d);
+            let mask = box_mask(
+                &candidate,
+                w,
+                h,
+                depth_image,
+                probability.as_ref(),
+                &cfg.masks,
+            )?;
+            let n = area(&mask);
+            if n < min_area.max(1) {
+                rejected.push((candidate, Rejection::Area(n)));
+                continue;
+            }
+            let b = bbox(&mask).expect("non-empty mask");
+            if let Some(height) = depth.and_then(|(d, k)| metric_height(&mask, b, d, k)) {
+                if !(cfg.min_height_m..=cfg.max_height_m).contains(&height) {
+                    rejected.push((candidate, Rejection::Height(height)));
                     continue;
                 }
             }
-            let landmarks = self.landmarker.detect(rgb, crop_for_box(b))?;
-            if landmarks.pose_presence >= self.config.min_pose_presence {
-                persons.push(Person {
-                    instance,
-                    landmarks,
-                });
+            let landmarks = if cfg.landmarks {
+                Some(self.landmarker.detect(rgb, crop_for_box(b))?)
             } else {
-                rejected.push((instance, Rejection::PosePresence(landmarks.pose_presence)));
-            }
+                None
+            };
+            persons.push(Person {
+                instance: Instance {
+                    class: Class::Person,
+                    mask,
+                    score: candidate.score,
+                },
+                detection: candidate,
+                landmarks,
+            });
         }
         Ok(Detection {
             persons,

@@ -1,5 +1,5 @@
-//! The real MediaPipe networks (committed ONNX files) through ONNX Runtime: quiet on real TUM
-//! frames without people, masks and root positions against synthetic ground truth. `#[ignore]`d
+//! The real networks (committed ONNX files: MoveNet, MediaPipe) through ONNX Runtime: quiet on
+//! real TUM frames without people, finding the people of the real Bonn slice, masks and root positions against synthetic ground truth. `#[ignore]`d
 //! unless run with a runtime (`ORT_DYLIB_PATH` or `cargo xtask setup`); `.ci/run` runs them.
 
 #![allow(clippy::unwrap_used)]
@@ -19,6 +19,12 @@ fn detector() -> PersonDetector {
     PersonDetector::load_default(PersonConfig::default()).unwrap()
 }
 
+/// A sequence of `PGSLAM_DATA`.
+fn real(name: &str) -> Sequence {
+    let data = std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA");
+    Sequence::open(&PathBuf::from(data).join(name), &OpenOptions::default()).unwrap()
+}
+
 #[test]
 fn a_missing_model_is_an_error_naming_the_file() {
     let dir = std::env::temp_dir().join("perception-no-models-here");
@@ -31,7 +37,7 @@ fn a_missing_model_is_an_error_naming_the_file() {
     .unwrap()
     .to_string();
     assert!(
-        e.contains("selfie_segmentation.onnx") && e.contains("not found"),
+        e.contains("movenet_multipose.onnx") && e.contains("not found"),
         "{e}"
     );
 }
@@ -39,47 +45,56 @@ fn a_missing_model_is_an_error_naming_the_file() {
 #[test]
 #[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
 fn the_person_detector_stays_quiet_on_real_frames_without_people() {
-    let data = std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA");
-    let seq = Sequence::open(
-        &PathBuf::from(data).join("tum/rgbd_dataset_freiburg1_rpy_head240"),
-        &OpenOptions::default(),
-    )
-    .unwrap();
-    let det = detector();
-    let (mut raw, mut accepted, mut frames_with_fp, mut n, mut ms) = (0.0, 0.0, 0, 0, 0.0);
+    let (seq, det) = (real("tum/rgbd_dataset_freiburg1_rpy_head240"), detector());
+    let (mut accepted, mut frames_with_fp, mut n, mut ms) = (0.0, 0, 0, 0.0);
+    let mut best_rejected = 0.0f32;
     for i in (0..seq.len()).step_by(6) {
         let f = seq.frame(i).unwrap();
         let t = Instant::now();
         let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
         ms += t.elapsed().as_secs_f64() * 1e3;
         let px = f64::from(f.rgb.width() * f.rgb.height());
-        raw += d
-            .probability
-            .as_slice()
-            .iter()
-            .filter(|p| **p >= 0.5)
-            .count() as f64
-            / px;
         let area: usize = d.persons.iter().map(|p| p.instance.area()).sum();
         accepted += area as f64 / px;
         frames_with_fp += usize::from(area > 0);
+        best_rejected = d
+            .rejected
+            .iter()
+            .map(|(p, _)| p.score)
+            .fold(best_rejected, f32::max);
         n += 1;
     }
-    let (raw, accepted) = (raw / n as f64, accepted / n as f64);
+    let accepted = accepted / n as f64;
     eprintln!(
-        "fr1_rpy, {n} frames: selfie probability ≥ 0.5 on {:.2} % of pixels; after depth \
-         components and BlazePose verification {:.3} % ({frames_with_fp} frames with a false \
-         person); {:.0} ms per frame",
-        100.0 * raw,
+        "fr1_rpy, {n} frames: person masks on {:.3} % of the pixels ({frames_with_fp} frames \
+         with a false person); best rejected detector score {best_rejected:.2}; {:.0} ms per frame",
         100.0 * accepted,
         ms / n as f64
     );
-    // The selfie model alone marks person-like regions in an empty office; the depth-size and
-    // BlazePose checks must remove nearly all of it. Measured: 11.67 % raw, 0.153 % kept
-    // (2 of 40 frames).
-    assert!(accepted < 0.2 * raw, "verification removed too little");
-    assert!(accepted < 0.005, "false-positive area {accepted}");
-    assert!(frames_with_fp * 5 <= n, "{frames_with_fp} of {n} frames");
+    // The issue's target for person-free frames is < 1 % on average.
+    assert!(accepted < 0.01, "false-positive area {accepted}");
+    assert!(frames_with_fp * 10 <= n, "{frames_with_fp} of {n} frames");
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
+fn the_person_detector_finds_the_people_of_the_bonn_crowd_slice() {
+    let (seq, det) = (real("bonn/rgbd_bonn_crowd_200-449"), detector());
+    // From frame 60 on, people are in view (the slice's README; checked on the frames).
+    let (mut with_person, mut n, mut fraction) = (0, 0, 0.0);
+    for i in (60..seq.len()).step_by(10) {
+        let f = seq.frame(i).unwrap();
+        let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+        let area: usize = d.persons.iter().map(|p| p.instance.area()).sum();
+        fraction += area as f64 / f64::from(f.rgb.width() * f.rgb.height());
+        with_person += usize::from(!d.persons.is_empty());
+        n += 1;
+    }
+    eprintln!(
+        "bonn crowd: a person found in {with_person} of {n} frames, masks on {:.1} % of the pixels",
+        100.0 * fraction / n as f64
+    );
+    assert!(with_person * 10 >= n * 8, "{with_person} of {n}");
 }
 
 #[test]
@@ -119,15 +134,17 @@ fn person_masks_match_the_synthetic_ground_truth() {
             ms / ious.len().max(1) as f64
         );
         // person_tracking (one person, near) is the case the networks are built for; the others
-        // (small, distant synthetic people) are reported, not bounded. Measured: median 0.92,
-        // one frame of 8 missed (the person's mask merged with a neighbour and BlazePose
-        // rejected the crop).
+        // (small, distant synthetic people) are reported, not bounded. Measured with the
+        // detector-first masks: median 0.84, two frames of 8 missed (MoveNet scores the
+        // synthetic body 0.40 there, below the threshold chosen on real frames). The
+        // selfie-first masks this replaced scored 0.92 here but found no one seen from behind
+        // on the real Bonn frames.
         if preset == ScenePreset::PersonTracking {
             let mut sorted = ious.clone();
             sorted.sort_by(f64::total_cmp);
             let missed = ious.iter().filter(|v| **v < 0.5).count();
             assert!(
-                ious.len() >= 6 && sorted[sorted.len() / 2] > 0.85,
+                ious.len() >= 6 && sorted[sorted.len() / 2] > 0.8,
                 "{name}: {ious:?}"
             );
             assert!(missed * 4 <= ious.len(), "{name}: {ious:?}");
@@ -158,14 +175,14 @@ fn the_landmark_root_lands_on_the_synthetic_root_joint_and_follows_it() {
         let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
         let err = |r: [f32; 2]| (r[0] - truth.x).hypot(r[1] - truth.y);
         if let Some(p) = d.persons.first() {
-            from_mask.push(err(p.landmarks.root_2d()));
+            from_mask.push(err(p.landmarks.as_ref().unwrap().root_2d()));
         }
         // The crop taken from the previous frame's landmarks instead of this frame's mask;
         // when that loses the person, the mask's crop starts it again (as a tracker would).
         let from_mask_crop = d
             .persons
             .first()
-            .and_then(|p| crop_for_landmarks(&p.landmarks, k.width, k.height));
+            .and_then(|p| crop_for_landmarks(p.landmarks.as_ref()?, k.width, k.height));
         previous = match previous {
             Some(crop) => {
                 let lm = det.landmarker().detect(&f.rgb, crop).unwrap();

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use mapping_bg::MappingConfig;
-use perception::GeometricConfig;
+use perception::{GeometricConfig, PersonConfig};
 use tracking::TrackingConfig;
 
 use crate::{Backend, Error, Result};
@@ -36,6 +36,15 @@ impl std::str::FromStr for Resolution {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PerceptionConfig {
+    /// The person detector (`perception::PersonDetector`: MoveNet MultiPose boxes, masks from
+    /// depth and selfie segmentation inside them), run on every frame before stage 1. Needs
+    /// ONNX Runtime (`cargo xtask setup`); without it the run stops with an error.
+    pub network: bool,
+    /// Its thresholds (`[perception.persons]`).
+    pub persons: PersonConfig,
+    /// The detector runs on every `detect_every`-th frame; the frames between reuse its last
+    /// masks, grown by the margin. 1 = every frame.
+    pub detect_every: usize,
     /// The network-free check: what disagrees with the rendered background after stage 1
     /// (`perception::geometric`).
     pub geometric: bool,
@@ -52,6 +61,14 @@ pub struct PerceptionConfig {
 impl Default for PerceptionConfig {
     fn default() -> Self {
         Self {
+            network: true,
+            persons: PersonConfig {
+                // BlazePose's landmarks feed the body model (§IV-A), which the pipeline does not
+                // build yet: they would cost ~15 ms per person for nothing.
+                landmarks: false,
+                ..PersonConfig::default()
+            },
+            detect_every: 1,
             geometric: true,
             geometric_check: GeometricConfig::default(),
             precomputed_margin_px: 6,

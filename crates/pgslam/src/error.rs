@@ -43,6 +43,17 @@ pub enum Error {
         /// The cause.
         source: std::io::Error,
     },
+    /// The person detector is enabled but cannot be loaded (no ONNX Runtime, a missing or
+    /// broken model file).
+    #[error(
+        "the person detector ([perception] network = true, the default) cannot be loaded: \
+         {source}. Run `cargo xtask setup` (or set ORT_DYLIB_PATH / PGSLAM_MODELS), or run \
+         without it: `network = false` under [perception] in a --config file"
+    )]
+    Detector {
+        /// Why it did not load.
+        source: perception::Error,
+    },
     /// Run options that select nothing to do.
     #[error("invalid run options: {0}")]
     Invalid(String),

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use datasets::Trajectory;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
-use perception::{BackgroundView, PrecomputedMasks, geometric_mask};
+use perception::{BackgroundView, PersonDetector, PrecomputedMasks, geometric_mask};
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::CameraTracker;
 
@@ -16,7 +16,10 @@ use crate::{PipelineConfig, Resolution, Result};
 pub struct StageTimes {
     /// Tracking (render model view + alignment).
     pub tracking_ms: f64,
-    /// Dynamic masks (background render + geometric check).
+    /// Person detection (detector, selfie segmentation, masks in the boxes).
+    #[serde(default)]
+    pub detection_ms: f64,
+    /// Dynamic masks (background render + geometric check, precomputed masks).
     pub masks_ms: f64,
     /// Background mapping (densification + optimisation).
     pub mapping_ms: f64,
@@ -35,6 +38,8 @@ pub struct FrameReport {
     pub mapping_loss: Option<f64>,
     /// Fraction of the frame's pixels marked dynamic.
     pub dynamic_fraction: f64,
+    /// Background Gaussians removed as ghosts of something that moved ([`mapping_bg::ghosts`]).
+    pub ghosts_removed: usize,
 }
 
 /// Keyframe PSNR of the background map, rendered on the run's backend.
@@ -71,6 +76,10 @@ pub struct Pipeline {
     dynamic: Option<Mask>,
     /// Offline instance masks, when the run was given them.
     precomputed: Option<PrecomputedMasks>,
+    /// The person detector, when `[perception] network` is on.
+    persons: Option<PersonDetector>,
+    /// Its latest detection (dilated), reused between detections.
+    people: Option<Mask>,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -81,15 +90,25 @@ impl Pipeline {
     /// A pipeline with no frame yet, rendering with `config.backend`.
     ///
     /// # Errors
-    /// When the backend cannot be opened (no GPU adapter for `wgpu`).
+    /// When the backend cannot be opened (no GPU adapter for `wgpu`), or the person detector
+    /// is enabled and cannot be loaded ([`crate::Error::Detector`]).
     pub fn new(config: PipelineConfig) -> Result<Self> {
-        Ok(Self::with_rasterizer(config, config.backend.open()?))
+        Self::with_rasterizer(config, config.backend.open()?)
     }
 
     /// A pipeline with no frame yet, rendering with `raster` (any [`Rasterizer`]; the
     /// config's `backend` is then only a label).
-    pub fn with_rasterizer(config: PipelineConfig, raster: Box<dyn Rasterizer>) -> Self {
-        Self {
+    ///
+    /// # Errors
+    /// The person detector is enabled and cannot be loaded ([`crate::Error::Detector`]).
+    pub fn with_rasterizer(config: PipelineConfig, raster: Box<dyn Rasterizer>) -> Result<Self> {
+        let persons = config
+            .perception
+            .network
+            .then(|| PersonDetector::load_default(config.perception.persons))
+            .transpose()
+            .map_err(|source| crate::Error::Detector { source })?;
+        Ok(Self {
             raster,
             tracker: CameraTracker::new(config.tracking),
             config,
@@ -97,10 +116,12 @@ impl Pipeline {
             trajectory: Trajectory::default(),
             dynamic: None,
             precomputed: None,
+            persons,
+            people: None,
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
-        }
+        })
     }
 
     /// Adds offline instance masks (`pgslam run --masks DIR`): every instance they hold for a
@@ -128,15 +149,21 @@ impl Pipeline {
         if self.background.needs_initialization() {
             return self.initialize(frame);
         }
-        // Predict (constant velocity) and localise against the background (stage 1, eq. 13)
-        // without the pixels that were dynamic in the previous frame.
+        // The people the detector finds in this frame, with the previous frame's dynamic
+        // pixels, are left out of stage 1 (eq. 13): predict (constant velocity) and localise
+        // against the background.
+        let people = self.detect_people(&frame)?;
+        let first_pass = union_of([people.as_ref(), self.dynamic.as_ref()])?;
         let before = self.tracker.clone();
-        let mut track = self.localize_stage_one(&without(&frame, self.dynamic.as_ref()))?;
+        let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()))?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
-        let dynamic = self.detect_dynamic(&frame, &track.pose)?;
+        let dynamic = union_of([
+            people.as_ref(),
+            self.detect_dynamic(&frame, &track.pose)?.as_ref(),
+        ])?;
         if let Some(d) = &dynamic
-            && newly_marked(d, self.dynamic.as_ref()) > self.config.perception.retrack_fraction
+            && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
         {
             self.tracker = before;
             track = self.localize_stage_one(&without(&frame, Some(d)))?;
@@ -146,6 +173,18 @@ impl Pipeline {
         // The foreground plugs in here, at the stage-1 pose: the foreground maps (§IV), stage 2
         // (eq. 14) and the optical-flow constraint (eq. 15–17).
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
+        // Whatever moved away from where it was mapped leaves Gaussians in free space in front
+        // of what its pixels now see; a failed frame's pose is too unsure to judge that.
+        let ghosts_removed = match &dynamic {
+            Some(d) if track.ok => self.background.remove_ghosts(
+                &track.pose,
+                &frame.intrinsics,
+                &frame.depth,
+                d,
+                &self.config.mapping,
+            ),
+            _ => 0,
+        };
         let observation = match &dynamic {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
@@ -159,21 +198,50 @@ impl Pipeline {
             keyframe: step != MappingStep::Skip,
             mapping_loss,
             dynamic_fraction,
+            ghosts_removed,
         })
     }
 
-    /// The dynamic pixels of `frame` at `pose`, from the sources the config enables and the
-    /// precomputed masks; `None` when there is no source.
+    /// The union of the people the detector finds in `frame` (processing resolution); `None`
+    /// when the detector is off.
+    /// Between detections (`[perception] detect_every` > 1) the last detection's mask is
+    /// reused, grown by the margin once more for the people's motion since.
+    fn detect_people(&mut self, frame: &Frame) -> Result<Option<Mask>> {
+        let Some(detector) = &self.persons else {
+            return Ok(None);
+        };
+        let t = Instant::now();
+        let margin = self.config.perception.precomputed_margin_px;
+        let every = self.config.perception.detect_every.max(1);
+        let index = self.trajectory.len();
+        let mask = match &self.people {
+            Some(last) if index % every != 0 && last.size() == frame.depth.size() => {
+                perception::geometric::dilate(last, margin)
+            }
+            _ => {
+                let found = detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?;
+                let (w, h) = frame.depth.size();
+                let mask = perception::union(found.persons.iter().map(|p| &p.instance.mask), w, h)?;
+                let mask = perception::geometric::dilate(&mask, margin);
+                self.people = Some(mask.clone());
+                mask
+            }
+        };
+        self.times.detection_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(Some(mask))
+    }
+
+    /// The dynamic pixels of `frame` at `pose`, from the network-free sources the config
+    /// enables and the precomputed masks; `None` when there is no such source.
     fn detect_dynamic(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
         let t = Instant::now();
-        let mut mask = self.precomputed_mask(frame)?;
-        if self.config.perception.geometric {
-            let geometric = self.geometric(frame, pose)?;
-            mask = Some(match mask {
-                Some(m) => perception::union([&m, &geometric], m.width(), m.height())?,
-                None => geometric,
-            });
-        }
+        let precomputed = self.precomputed_mask(frame)?;
+        let geometric = if self.config.perception.geometric {
+            Some(self.geometric(frame, pose)?)
+        } else {
+            None
+        };
+        let mask = union_of([precomputed.as_ref(), geometric.as_ref()])?;
         self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(mask)
     }
@@ -326,10 +394,12 @@ impl Pipeline {
             .last()
             .copied()
             .unwrap_or(Pose::IDENTITY);
-        let t = Instant::now();
         let timestamp = frame.timestamp_s;
-        // Without a background only offline masks can tell what moves in the first frame.
-        let dynamic = self.precomputed_mask(&frame)?;
+        // Without a background only the detector and offline masks can tell what moves in the
+        // first frame.
+        let people = self.detect_people(&frame)?;
+        let t = Instant::now();
+        let dynamic = union_of([people.as_ref(), self.precomputed_mask(&frame)?.as_ref()])?;
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
         let observation = match &dynamic {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
@@ -351,6 +421,7 @@ impl Pipeline {
             keyframe: true,
             mapping_loss: Some(loss),
             dynamic_fraction,
+            ghosts_removed: 0,
         })
     }
 
@@ -452,6 +523,19 @@ fn without<'a>(frame: &'a Frame, dynamic: Option<&Mask>) -> Cow<'a, Frame> {
 }
 
 /// Fraction of `mask`'s pixels that are set.
+/// The union of the masks present (all of one size); `None` when none is.
+fn union_of<const N: usize>(masks: [Option<&Mask>; N]) -> Result<Option<Mask>> {
+    let present: Vec<&Mask> = masks.into_iter().flatten().collect();
+    let Some(first) = present.first() else {
+        return Ok(None);
+    };
+    Ok(Some(perception::union(
+        present.iter().copied(),
+        first.width(),
+        first.height(),
+    )?))
+}
+
 fn fraction(mask: &Mask) -> f64 {
     let n = mask.as_slice().iter().filter(|&&m| m).count();
     n as f64 / mask.as_slice().len().max(1) as f64

@@ -73,7 +73,10 @@ pub struct StageMs {
     pub io: f64,
     /// Tracking.
     pub tracking: f64,
-    /// Dynamic masks.
+    /// Person detection (`[perception] network`).
+    #[serde(default)]
+    pub detection: f64,
+    /// Dynamic masks other than the detector's (geometric check, precomputed).
     pub masks: f64,
     /// Background mapping.
     pub mapping: f64,
@@ -129,6 +132,9 @@ pub struct RunSummary {
     pub keyframe_psnr_static_db: Option<f64>,
     /// Mean fraction of the pixels marked dynamic.
     pub dynamic_fraction: f64,
+    /// Background Gaussians removed as ghosts of something that moved, over the run.
+    #[serde(default)]
+    pub ghosts_removed: usize,
     /// ATE against the ground truth ([`ATE_CONVENTION`]), when the source has one.
     pub ate: Option<AteSummary>,
 }
@@ -177,7 +183,7 @@ pub fn run<S: FrameSource>(
         )));
     }
     let start = Instant::now();
-    let (mut io_ms, mut failures, mut dynamic_sum) = (0.0, 0usize, 0.0);
+    let (mut io_ms, mut failures, mut dynamic_sum, mut ghosts) = (0.0, 0usize, 0.0, 0usize);
     for (n, &i) in indices.iter().enumerate() {
         let t = Instant::now();
         let frame = source.frame(i).map_err(|e| Error::Frame {
@@ -190,6 +196,7 @@ pub fn run<S: FrameSource>(
         let report = pipeline.process(frame)?;
         failures += usize::from(!report.tracked);
         dynamic_sum += report.dynamic_fraction;
+        ghosts += report.ghosts_removed;
         if let Some(dir) = &opts.save_masks {
             save_mask(dir, timestamp_s, pipeline.latest_dynamic_mask())?;
         }
@@ -220,6 +227,7 @@ pub fn run<S: FrameSource>(
         stage_ms: StageMs {
             io: io_ms,
             tracking: pipeline.times.tracking_ms,
+            detection: pipeline.times.detection_ms,
             masks: pipeline.times.masks_ms,
             mapping: pipeline.times.mapping_ms,
         },
@@ -231,6 +239,7 @@ pub fn run<S: FrameSource>(
         keyframe_psnr_db: psnr.map(|p: KeyframePsnr| p.mean_db),
         keyframe_psnr_static_db: psnr.map(|p| p.static_mean_db),
         dynamic_fraction: dynamic_sum / indices.len() as f64,
+        ghosts_removed: ghosts,
         ate,
     };
     Ok(Run { pipeline, summary })

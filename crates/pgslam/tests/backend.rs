@@ -11,6 +11,10 @@ use synthetic::DemoRoom;
 fn run(backend: Backend, demo: &DemoRoom) -> Pipeline {
     let mut p = Pipeline::new(PipelineConfig {
         backend,
+        perception: pgslam::PerceptionConfig {
+            network: false,
+            ..Default::default()
+        },
         ..PipelineConfig::default()
     })
     .expect("a wgpu adapter (CI installs lavapipe: apt-get install -y mesa-vulkan-drivers)");

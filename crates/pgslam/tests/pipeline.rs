@@ -12,6 +12,16 @@ use pgslam::{Pipeline, PipelineConfig};
 use splat_core::Pose;
 use synthetic::DemoRoom;
 
+/// The defaults without the person detector: the synthetic scenes test the pipeline's own
+/// logic and the network-free masks, with no ONNX Runtime needed; the detector runs in the
+/// data-gated tests on real frames (and MoveNet scores the synthetic bodies below its
+/// threshold anyway).
+fn no_network() -> PipelineConfig {
+    let mut cfg = PipelineConfig::default();
+    cfg.perception.network = false;
+    cfg
+}
+
 fn evo_ate() -> AteOptions {
     // evo_ape tum GT EST -a --t_max_diff 0.02
     AteOptions {
@@ -25,7 +35,7 @@ fn evo_ate() -> AteOptions {
 #[test]
 fn the_demo_is_tracked_to_centimetres() {
     let demo = DemoRoom::new(45);
-    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut p = Pipeline::new(no_network()).unwrap();
     for i in 0..demo.len() {
         let r = p.process(demo.frame(i).unwrap()).unwrap();
         assert!(r.tracked, "frame {i} lost");
@@ -88,7 +98,7 @@ fn tracks_the_first_60_real_tum_frames() {
 #[test]
 fn split_local_maps_are_aligned_and_keep_the_demo_tracked() {
     let demo = DemoRoom::new(60);
-    let mut cfg = PipelineConfig::default();
+    let mut cfg = no_network();
     cfg.mapping.split_local_maps = true;
     cfg.mapping.new_map_translation_m = 0.1;
     let mut p = Pipeline::new(cfg).unwrap();
@@ -128,7 +138,7 @@ fn two_laps(frames: usize) -> Vec<Pose> {
 fn revisiting_an_old_local_map_closes_a_loop() {
     let demo = DemoRoom::along(two_laps(120));
     let run = |loop_closure: bool| {
-        let mut cfg = PipelineConfig::default();
+        let mut cfg = no_network();
         cfg.mapping.split_local_maps = true;
         cfg.mapping.new_map_translation_m = 0.15;
         cfg.mapping.loop_closure.enabled = loop_closure;
@@ -164,7 +174,7 @@ fn revisiting_an_old_local_map_closes_a_loop() {
 #[test]
 fn frames_without_depth_do_not_break_the_pipeline() {
     let demo = DemoRoom::new(20);
-    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut p = Pipeline::new(no_network()).unwrap();
     for i in 0..demo.len() {
         let mut f = demo.frame(i).unwrap();
         if i < 3 {
@@ -184,7 +194,7 @@ fn frames_without_depth_do_not_break_the_pipeline() {
 #[test]
 fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
     let demo = DemoRoom::new(45);
-    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut p = Pipeline::new(no_network()).unwrap();
     let mut rng = fastrand::Rng::with_seed(1);
     let mut failed = 0;
     let mut lost = Vec::new();
@@ -241,7 +251,7 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
     let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
     let mut p = Pipeline::new(PipelineConfig {
         resolution: pgslam::Resolution::Full,
-        ..PipelineConfig::default()
+        ..no_network()
     })
     .unwrap();
     for f in seq.frames() {
@@ -307,7 +317,7 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
     let (dir, seq) = walking_human(90, "walking");
     let full = PipelineConfig {
         resolution: pgslam::Resolution::Full,
-        ..PipelineConfig::default()
+        ..no_network()
     };
     let mut unmasked = full;
     unmasked.perception.geometric = false;
@@ -326,8 +336,9 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The first 120 frames of the real Bonn `crowd` slice. Measured: ATE 11.6 cm with the
-/// geometric masks, 197.7 cm without them (33 tracking failures).
+/// The first 120 frames of the real Bonn `crowd` slice with the default masks (person detector,
+/// geometric check, ghost removal). Measured: ATE 6.96 cm; 11.6 cm with the geometric masks
+/// alone, 197.7 cm without masks (33 tracking failures).
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
@@ -335,7 +346,30 @@ fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
         .join("bonn/rgbd_bonn_crowd_200-449");
     let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
     let a = ate_of(&seq, PipelineConfig::default(), 120);
-    assert!(a < 0.15, "Bonn crowd ATE {a} m");
+    eprintln!(
+        "Bonn crowd, first 120 frames, default masks: ATE {:.2} cm",
+        100.0 * a
+    );
+    assert!(a < 0.10, "Bonn crowd ATE {a} m");
+}
+
+#[test]
+fn a_detector_that_cannot_load_stops_the_run_naming_the_setting_that_runs_without_it() {
+    let dir = std::env::temp_dir().join("pgslam-no-models-here");
+    let source = perception::PersonDetector::load(
+        &dir,
+        &dir.join("libonnxruntime.so"),
+        perception::PersonConfig::default(),
+    )
+    .err()
+    .unwrap();
+    let e = pgslam::Error::Detector { source }.to_string();
+    assert!(
+        e.contains("movenet_multipose.onnx")
+            && e.contains("network = false")
+            && e.contains("cargo xtask setup"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -343,7 +377,7 @@ fn precomputed_masks_keep_the_person_out_and_a_missing_mask_is_an_error() {
     let (dir, seq) = walking_human(60, "premasks");
     let mut cfg = PipelineConfig {
         resolution: pgslam::Resolution::Full,
-        ..PipelineConfig::default()
+        ..no_network()
     };
     cfg.perception.geometric = false;
     let masks = || perception::PrecomputedMasks::open(&dir.join("masks")).unwrap();
