@@ -9,7 +9,8 @@ use splat_core::{Image, Mask};
 use crate::{Class, Error, Instance, Result, iou};
 
 /// Matching thresholds and track lifetime.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct InstanceTrackerConfig {
     /// Smallest IoU (warped track vs detection) that is a match.
     pub min_iou: f64,

@@ -61,7 +61,8 @@ struct RunArgs {
     /// instances are dynamic, besides what the `[perception]` sources find.
     #[arg(long)]
     masks: Option<PathBuf>,
-    /// Write each frame's dynamic mask into OUT/masks/ (8-bit PNG, 255 = dynamic).
+    /// Write each frame's dynamic pixels and instances into OUT/masks/ (16-bit PNG: 0 static,
+    /// 1 dynamic, 2 + id per tracked instance; classes.json), the layout --masks reads.
     #[arg(long)]
     save_masks: bool,
 }

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use mapping_bg::MappingConfig;
-use perception::{GeometricConfig, PersonConfig};
+use perception::{GeometricConfig, InstanceTrackerConfig, PersonConfig};
 use tracking::TrackingConfig;
 
 use crate::{Backend, Error, Result};
@@ -42,6 +42,8 @@ pub struct PerceptionConfig {
     pub network: bool,
     /// Its thresholds (`[perception.persons]`).
     pub persons: PersonConfig,
+    /// How detections keep their ids over time (`[perception.instances]`).
+    pub instances: InstanceTrackerConfig,
     /// The detector runs on every `detect_every`-th frame; the frames between reuse its last
     /// masks, grown by the margin. 1 = every frame.
     pub detect_every: usize,
@@ -68,6 +70,7 @@ impl Default for PerceptionConfig {
                 landmarks: false,
                 ..PersonConfig::default()
             },
+            instances: InstanceTrackerConfig::default(),
             detect_every: 1,
             geometric: true,
             geometric_check: GeometricConfig::default(),

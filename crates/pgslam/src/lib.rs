@@ -23,6 +23,7 @@
 mod backend;
 mod config;
 mod error;
+mod masks_out;
 mod output;
 mod pipeline;
 mod run;

@@ -5,7 +5,10 @@ use std::time::Instant;
 
 use datasets::Trajectory;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
-use perception::{BackgroundView, PersonDetector, PrecomputedMasks, geometric_mask};
+use perception::{
+    BackgroundView, Instance, InstanceTracker, PersonDetector, PrecomputedMasks, Track,
+    geometric_mask,
+};
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::CameraTracker;
 
@@ -80,6 +83,8 @@ pub struct Pipeline {
     persons: Option<PersonDetector>,
     /// Its latest detection (dilated), reused between detections.
     people: Option<Mask>,
+    /// Stable ids for the detected instances over time.
+    instances: InstanceTracker,
     since_keyframe: usize,
     failures_in_a_row: usize,
     /// Time per stage.
@@ -118,6 +123,7 @@ impl Pipeline {
             precomputed: None,
             persons,
             people: None,
+            instances: InstanceTracker::new(config.perception.instances),
             since_keyframe: 0,
             failures_in_a_row: 0,
             times: StageTimes::default(),
@@ -130,6 +136,12 @@ impl Pipeline {
     pub fn with_precomputed_masks(mut self, masks: PrecomputedMasks) -> Self {
         self.precomputed = Some(masks);
         self
+    }
+
+    /// The instances seen in the latest detection, with their stable ids (masks at the
+    /// processing resolution, without the margin).
+    pub fn latest_instances(&self) -> impl Iterator<Item = &Track> {
+        self.instances.tracks().iter().filter(|t| t.missing == 0)
     }
 
     /// The latest frame's dynamic pixels at the processing resolution, if any source ran.
@@ -220,8 +232,10 @@ impl Pipeline {
             }
             _ => {
                 let found = detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?;
+                let people: Vec<Instance> = found.persons.into_iter().map(|p| p.instance).collect();
+                self.instances.update(&people, None)?;
                 let (w, h) = frame.depth.size();
-                let mask = perception::union(found.persons.iter().map(|p| &p.instance.mask), w, h)?;
+                let mask = perception::union(people.iter().map(|p| &p.mask), w, h)?;
                 let mask = perception::geometric::dilate(&mask, margin);
                 self.people = Some(mask.clone());
                 mask

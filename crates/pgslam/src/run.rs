@@ -1,12 +1,13 @@
 //! The one run loop: frames from any [`FrameSource`] through a [`Pipeline`], with a typed
 //! [`RunSummary`]. `pgslam run` and `cargo xtask eval` (through the binary) both use it.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use datasets::FrameSource;
 use eval::AteOptions;
 
+use crate::masks_out::MaskWriter;
 use crate::pipeline::KeyframePsnr;
 use crate::{Error, FrameReport, Pipeline, Result};
 
@@ -17,8 +18,9 @@ pub struct RunOptions {
     pub stride: usize,
     /// Process at most this many frames (after the stride).
     pub max_frames: Option<usize>,
-    /// Write each frame's dynamic mask here as `<timestamp>.png` (8-bit, 255 = dynamic, at the
-    /// processing resolution); frames for which no mask source ran get no file.
+    /// Write each frame's dynamic pixels and instances here, in the layout `--masks DIR` reads
+    /// (`<timestamp>.png` 16-bit ids at the processing resolution + `classes.json`; see
+    /// `masks_out`); frames for which no mask source ran get no file.
     pub save_masks: Option<PathBuf>,
 }
 
@@ -160,12 +162,11 @@ pub fn run<S: FrameSource>(
     opts: &RunOptions,
     on_frame: &mut dyn FnMut(&FrameProgress),
 ) -> Result<Run> {
-    if let Some(dir) = &opts.save_masks {
-        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-            path: dir.clone(),
-            source,
-        })?;
-    }
+    let mut masks = opts
+        .save_masks
+        .as_deref()
+        .map(MaskWriter::create)
+        .transpose()?;
     if opts.stride == 0 {
         return Err(Error::Invalid("the stride must be at least 1".into()));
     }
@@ -197,8 +198,12 @@ pub fn run<S: FrameSource>(
         failures += usize::from(!report.tracked);
         dynamic_sum += report.dynamic_fraction;
         ghosts += report.ghosts_removed;
-        if let Some(dir) = &opts.save_masks {
-            save_mask(dir, timestamp_s, pipeline.latest_dynamic_mask())?;
+        if let Some(m) = &mut masks {
+            m.write(
+                timestamp_s,
+                pipeline.latest_dynamic_mask(),
+                pipeline.latest_instances(),
+            )?;
         }
         on_frame(&FrameProgress {
             processed: n + 1,
@@ -216,6 +221,9 @@ pub fn run<S: FrameSource>(
         )?)),
         None => None,
     };
+    if let Some(m) = masks {
+        m.finish()?;
+    }
     let psnr = pipeline.keyframe_psnr()?;
     let summary = RunSummary {
         sequence: source.name(),
@@ -243,20 +251,6 @@ pub fn run<S: FrameSource>(
         ate,
     };
     Ok(Run { pipeline, summary })
-}
-
-/// Writes `mask` as `dir/<timestamp>.png`, 255 where dynamic.
-fn save_mask(dir: &Path, timestamp_s: f64, mask: Option<&splat_core::Mask>) -> Result<()> {
-    let Some(m) = mask else {
-        return Ok(());
-    };
-    let (w, h) = m.size();
-    let img = image::GrayImage::from_fn(w, h, |x, y| image::Luma([255 * u8::from(*m.get(x, y))]));
-    let path = dir.join(format!("{timestamp_s:.6}.png"));
-    img.save(&path).map_err(|e| Error::Io {
-        path,
-        source: std::io::Error::other(e),
-    })
 }
 
 fn ate_summary(a: &eval::Ate) -> AteSummary {
