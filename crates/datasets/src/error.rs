@@ -5,12 +5,12 @@ use std::path::PathBuf;
 /// Errors of the dataset readers; each names the file (and line) at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A malformed line in a text file.
-    #[error("{}:{line}: {reason}", path.display())]
+    /// A malformed line in a text file (or a malformed file, with line 0).
+    #[error("{}{}: {reason}", path.display(), at_line(*line))]
     Parse {
         /// The file.
         path: PathBuf,
-        /// 1-based line number.
+        /// 1-based line number; 0 when the problem is not on one line (shown without one).
         line: usize,
         /// What is wrong.
         reason: String,
@@ -43,4 +43,13 @@ pub(crate) fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
+/// `:N` for a line number, nothing for 0 (a whole-file problem).
+fn at_line(line: usize) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!(":{line}")
+    }
 }

@@ -110,6 +110,15 @@ impl Sequence {
     /// line of malformed lists, trajectories or camera files, and when no colour frame pairs
     /// with a depth frame.
     pub fn open(root: &Path, opts: &OpenOptions) -> Result<Self> {
+        if root.is_file() {
+            return Err(Error::Io {
+                path: root.to_path_buf(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotADirectory,
+                    "is a file, not a sequence folder (give the folder that holds rgb.txt and depth.txt)",
+                ),
+            });
+        }
         if !root.is_dir() {
             return Err(missing(root, "sequence folder"));
         }
@@ -168,7 +177,8 @@ impl Sequence {
                         path: root.to_path_buf(),
                         line: 0,
                         reason: "cannot tell the TUM camera (freiburg1/2/3) from the folder name; \
-                                 pass a camera file"
+                                 put a camera.toml in the folder or name one with \
+                                 OpenOptions::camera_file (`pgslam run --camera FILE`)"
                             .into(),
                     });
                 }

@@ -102,9 +102,14 @@ fn bad_inputs_are_errors_naming_the_file() {
     let dir = make_folder("nameless", 1);
     std::fs::remove_file(dir.join("camera.toml")).unwrap();
     let e = err(&dir);
-    assert!(e.contains("camera file"), "{e}");
+    assert!(
+        e.contains("camera.toml") && e.contains("--camera") && !e.contains(":0:"),
+        "{e}"
+    );
 
     assert!(err(Path::new("/nonexistent/seq")).contains("not found"));
+    let e = err(&dir.join("rgb.txt"));
+    assert!(e.contains("rgb.txt") && e.contains("is a file"), "{e}");
 }
 
 #[test]

@@ -57,6 +57,10 @@ struct RunArgs {
     /// Rendering backend, cpu or wgpu (overrides the config file).
     #[arg(long)]
     backend: Option<Backend>,
+    /// Camera file (`camera.toml` format) overriding the calibration the sequence's layout
+    /// implies; needed for TUM-layout folders whose name does not say freiburg1/2/3.
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Offline instance masks (`<timestamp>.png` instance ids + `classes.json`): their
     /// instances are dynamic, besides what the `[perception]` sources find.
     #[arg(long)]
@@ -88,8 +92,12 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
     let config = config(a)?;
     let run = match &a.seq_dir {
         Some(dir) => {
-            let seq = Sequence::open(dir, &OpenOptions::default())
-                .with_context(|| format!("opening {}", dir.display()))?;
+            let opts = OpenOptions {
+                camera_file: a.camera.clone(),
+                ..OpenOptions::default()
+            };
+            let seq =
+                Sequence::open(dir, &opts).with_context(|| format!("opening {}", dir.display()))?;
             run_source(a, config, &seq)?
         }
         None => run_source(a, config, &DemoRoom::new(DEMO_FRAMES))?,
