@@ -191,6 +191,8 @@ fn run_pipeline(dir: &Path, out: &Path, config: Option<&Path>) -> anyhow::Result
         dir.as_os_str(),
         "--out".as_ref(),
         out.as_os_str(),
+        // out/eval/<seq>/ is the harness's own folder, rewritten by every evaluation.
+        "--force".as_ref(),
     ];
     if let Some(c) = config {
         args.extend(["--config".as_ref(), c.as_os_str()]);

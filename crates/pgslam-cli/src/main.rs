@@ -39,9 +39,13 @@ enum Command {
 struct RunArgs {
     /// Sequence folder; omit for the built-in demo.
     seq_dir: Option<PathBuf>,
-    /// Output folder for trajectory.txt, map.ply, summary.json and config.toml.
+    /// Output folder for trajectory.txt, map.ply, summary.json and config.toml. A folder that
+    /// holds an earlier run is refused unless --force; one with other files always.
     #[arg(long, default_value = "out/run")]
     out: PathBuf,
+    /// Replace the earlier run in --out.
+    #[arg(long)]
+    force: bool,
     /// TOML file overriding the default configuration.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -118,6 +122,7 @@ fn run_source<S: FrameSource>(
         max_frames: a.max_frames,
         save_masks: a.save_masks.then(|| a.out.join("masks")),
     };
+    pgslam::prepare_out_dir(&a.out, a.force)?;
     pgslam::write_config(&a.out, &config)?;
     let mut pipeline = Pipeline::new(config).context("opening the rendering backend")?;
     if let Some(dir) = &a.masks {

@@ -54,6 +54,14 @@ pub enum Error {
         /// Why it did not load.
         source: perception::Error,
     },
+    /// The output folder cannot take a new run's results.
+    #[error("output folder {}: {reason}", path.display())]
+    OutDir {
+        /// The folder.
+        path: PathBuf,
+        /// Why, and what to do.
+        reason: String,
+    },
     /// Run options that select nothing to do.
     #[error("invalid run options: {0}")]
     Invalid(String),

@@ -31,7 +31,7 @@ mod run;
 pub use backend::Backend;
 pub use config::{PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
-pub use output::{write_config, write_results};
+pub use output::{prepare_out_dir, write_config, write_results};
 pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
 pub use run::{
     ATE_CONVENTION, AteSummary, FrameProgress, LoopSummary, Run, RunOptions, RunSummary, StageMs,
