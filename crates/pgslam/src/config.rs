@@ -120,14 +120,24 @@ impl PipelineConfig {
     ///
     /// # Errors
     /// [`Error::Config`] naming the file when it cannot be read, is not TOML, or has unknown
-    /// keys or bad values.
+    /// keys or values out of range ([`PipelineConfig::validate`]).
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let bad = |reason: String| Error::Config {
             path: path.to_path_buf(),
             reason,
         };
         let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-        toml::from_str(&text).map_err(|e| bad(e.to_string()))
+        let cfg: Self = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        crate::config_check::check(&cfg).map_err(bad)?;
+        Ok(cfg)
+    }
+
+    /// Checks every numeric option: finite, ≥ 0, and within its key's range.
+    ///
+    /// # Errors
+    /// [`Error::ConfigValue`] naming the key, the value and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        crate::config_check::check(self).map_err(Error::ConfigValue)
     }
 
     /// The resolved configuration as TOML (written next to the results).

@@ -54,6 +54,9 @@ pub enum Error {
         /// Why it did not load.
         source: perception::Error,
     },
+    /// A configuration value out of its range (the message names key, value and range).
+    #[error("configuration: {0}")]
+    ConfigValue(String),
     /// The output folder cannot take a new run's results.
     #[error("output folder {}: {reason}", path.display())]
     OutDir {

@@ -22,6 +22,7 @@
 
 mod backend;
 mod config;
+mod config_check;
 mod error;
 mod masks_out;
 mod output;

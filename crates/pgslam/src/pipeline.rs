@@ -105,8 +105,10 @@ impl Pipeline {
     /// config's `backend` is then only a label).
     ///
     /// # Errors
-    /// The person detector is enabled and cannot be loaded ([`crate::Error::Detector`]).
+    /// A configuration value out of range ([`crate::Error::ConfigValue`]), or the person
+    /// detector is enabled and cannot be loaded ([`crate::Error::Detector`]).
     pub fn with_rasterizer(config: PipelineConfig, raster: Box<dyn Rasterizer>) -> Result<Self> {
+        config.validate()?;
         let persons = config
             .perception
             .network

@@ -1,0 +1,137 @@
+//! Range checks of a configuration, so that a bad value stops the run at load with the key,
+//! the value and the allowed range, instead of panicking deep inside a stage or running to the
+//! end with a meaningless result (a NaN weight, a negative learning rate, zero pyramid levels).
+
+use crate::PipelineConfig;
+
+/// Keys with a range narrower than "finite and ≥ 0" (inclusive bounds). Every other number
+/// must be finite and ≥ 0: no option of the pipeline is meaningful below zero.
+const RANGES: &[(&str, f64, f64)] = &[
+    ("keyframe_every", 1.0, f64::MAX),
+    ("perception.detect_every", 1.0, f64::MAX),
+    ("perception.retrack_fraction", 0.0, 1.0),
+    ("perception.persons.min_score", 0.0, 1.0),
+    ("perception.persons.min_area_fraction", 0.0, 1.0),
+    ("perception.persons.masks.keypoint_score", 0.0, 1.0),
+    ("perception.persons.masks.selfie_probability", 0.0, 1.0),
+    ("perception.instances.min_iou", 0.0, 1.0),
+    ("perception.geometric_check.min_model_alpha", 0.0, 1.0),
+    ("perception.geometric_check.min_area_fraction", 0.0, 1.0),
+    // Each level halves the image; beyond 6 a 640×480 frame is a few pixels.
+    ("tracking.pyramid_levels", 1.0, 6.0),
+    ("tracking.min_model_alpha", 0.0, 1.0),
+    ("tracking.min_inlier_ratio", 0.0, 1.0),
+    ("tracking.huber_intensity", f64::MIN_POSITIVE, f64::MAX),
+    ("tracking.huber_depth_m", f64::MIN_POSITIVE, f64::MAX),
+    ("mapping.window", 1.0, f64::MAX),
+    ("mapping.max_scale_m", f64::MIN_POSITIVE, f64::MAX),
+    ("mapping.densify.stride", 1.0, f64::MAX),
+    ("mapping.densify.new_observation_alpha", 0.0, 1.0),
+    ("mapping.densify.prune_opacity", 0.0, 1.0),
+    ("mapping.densify.prune_scale_m", f64::MIN_POSITIVE, f64::MAX),
+    ("mapping.loop_closure.min_overlap", 0.0, 1.0),
+    ("mapping.loop_closure.min_fit", 0.0, 1.0),
+];
+
+/// The first value of `cfg` out of range, as a message naming key, value and range.
+pub(crate) fn check(cfg: &PipelineConfig) -> Result<(), String> {
+    let value = toml::Value::try_from(cfg).map_err(|e| e.to_string())?;
+    let mut leaves = Vec::new();
+    numbers(&value, String::new(), &mut leaves);
+    for (key, v) in &leaves {
+        if !(v.is_finite() && *v >= 0.0) {
+            return Err(format!("`{key}` = {v}: must be a finite number ≥ 0"));
+        }
+    }
+    for (key, lo, hi) in RANGES {
+        if let Some((_, v)) = leaves.iter().find(|(k, _)| k == key) {
+            if !(*lo..=*hi).contains(v) {
+                let range = match (*lo, *hi) {
+                    (lo, f64::MAX) if lo == f64::MIN_POSITIVE => "> 0".to_string(),
+                    (lo, f64::MAX) => format!("≥ {lo}"),
+                    (lo, hi) => format!("in [{lo}, {hi}]"),
+                };
+                return Err(format!("`{key}` = {v}: must be {range}"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every number under `value`, with its dotted key.
+fn numbers(value: &toml::Value, key: String, out: &mut Vec<(String, f64)>) {
+    match value {
+        toml::Value::Float(f) => out.push((key, *f)),
+        toml::Value::Integer(i) => out.push((key, *i as f64)),
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let sub = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                numbers(v, sub, out);
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_pass() {
+        check(&PipelineConfig::default()).unwrap();
+    }
+
+    #[test]
+    fn every_number_is_checked_for_nan_infinity_and_sign() {
+        let defaults = toml::Value::try_from(PipelineConfig::default()).unwrap();
+        let mut keys = Vec::new();
+        numbers(&defaults, String::new(), &mut keys);
+        assert!(keys.len() > 50, "{} numeric keys", keys.len());
+        let mut floats = 0;
+        for (key, _) in &keys {
+            for bad in [f64::NAN, f64::INFINITY, -1.0] {
+                let mut v = defaults.clone();
+                let slot = key.split('.').fold(&mut v, |t, k| &mut t[k]);
+                // Integers are unsigned in the config types: serde refuses negatives already.
+                if !matches!(slot, toml::Value::Float(_)) {
+                    continue;
+                }
+                *slot = toml::Value::Float(bad);
+                floats += 1;
+                let cfg: PipelineConfig = v.try_into().unwrap();
+                let e = check(&cfg).unwrap_err();
+                assert!(e.contains(key.as_str()), "{key} = {bad}: {e}");
+            }
+        }
+        assert!(floats > 100, "{floats} cases");
+    }
+
+    #[test]
+    fn ranges_name_the_key_the_value_and_the_range() {
+        let mut cfg = PipelineConfig::default();
+        cfg.tracking.pyramid_levels = 40;
+        assert_eq!(
+            check(&cfg).unwrap_err(),
+            "`tracking.pyramid_levels` = 40: must be in [1, 6]"
+        );
+        let cfg = PipelineConfig {
+            keyframe_every: 0,
+            ..PipelineConfig::default()
+        };
+        assert_eq!(
+            check(&cfg).unwrap_err(),
+            "`keyframe_every` = 0: must be ≥ 1"
+        );
+        let mut cfg = PipelineConfig::default();
+        cfg.tracking.huber_depth_m = 0.0;
+        assert_eq!(
+            check(&cfg).unwrap_err(),
+            "`tracking.huber_depth_m` = 0: must be > 0"
+        );
+    }
+}
