@@ -22,6 +22,12 @@ fn no_network() -> PipelineConfig {
     cfg
 }
 
+/// A sequence of `PGSLAM_DATA`.
+fn real(name: &str) -> Sequence {
+    let data = std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA");
+    Sequence::open(&PathBuf::from(data).join(name), &OpenOptions::default()).unwrap()
+}
+
 fn evo_ate() -> AteOptions {
     // evo_ape tum GT EST -a --t_max_diff 0.02
     AteOptions {
@@ -70,9 +76,7 @@ fn unknown_config_keys_are_errors() {
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn tracks_the_first_60_real_tum_frames() {
-    let root = PathBuf::from(std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA"))
-        .join("tum/rgbd_dataset_freiburg1_rpy_head240");
-    let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
+    let seq = real("tum/rgbd_dataset_freiburg1_rpy_head240");
     let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
     for f in seq.frames().take(60) {
         p.process(f.unwrap()).unwrap();
@@ -342,9 +346,7 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
-    let root = PathBuf::from(std::env::var("PGSLAM_DATA").expect("PGSLAM_DATA"))
-        .join("bonn/rgbd_bonn_crowd_200-449");
-    let seq = Sequence::open(&root, &OpenOptions::default()).unwrap();
+    let seq = real("bonn/rgbd_bonn_crowd_200-449");
     let a = ate_of(&seq, PipelineConfig::default(), 120);
     eprintln!(
         "Bonn crowd, first 120 frames, default masks: ATE {:.2} cm",
