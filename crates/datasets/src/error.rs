@@ -23,6 +23,16 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// A listed frame that could not be loaded; lists are read at open, files lazily, so the
+    /// error names both the list lines and the file.
+    // The message carries the whole cause, so it is not also chained as a `source`.
+    #[error("{listed_at}: {error}")]
+    Frame {
+        /// Where the frame is listed (`rgb.txt line 12, depth.txt line 11`).
+        listed_at: String,
+        /// What loading it reported.
+        error: Box<Error>,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

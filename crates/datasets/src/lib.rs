@@ -47,7 +47,7 @@ pub use error::{Error, Result};
 pub use images::{read_depth, read_rgb};
 pub use sequence::{DatasetKind, FrameEntry, OpenOptions, Sequence};
 pub use source::FrameSource;
-pub use trajectory::Trajectory;
+pub use trajectory::{TUM_HEADER, Trajectory, tum_line};
 pub use tum::{bonn_camera, tum_camera};
 
 #[cfg(test)]

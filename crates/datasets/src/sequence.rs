@@ -61,6 +61,9 @@ pub struct FrameEntry {
     pub depth: PathBuf,
     /// Precomputed person mask shipped with the dataset (NeuMan `segmentations/`), if present.
     pub mask: Option<PathBuf>,
+    /// Where the frame is listed (`rgb.txt` line 12, depth `depth.txt` line 11), which a
+    /// frame's load error names; `None` for layouts without list files.
+    pub listed_at: Option<String>,
 }
 
 /// An opened sequence: its camera, frame list and references; frames load on demand.
@@ -212,6 +215,10 @@ impl Sequence {
                 rgb: root.join(&rgb[i].file),
                 depth: root.join(&depth[j].file),
                 mask: None,
+                listed_at: Some(format!(
+                    "rgb.txt line {}, depth.txt line {}",
+                    rgb[i].line, depth[j].line
+                )),
             })
             .collect();
         Ok(Self {
@@ -246,6 +253,7 @@ impl Sequence {
                     .iter()
                     .map(|m| root.join("segmentations").join(m))
                     .find(|m| m.is_file()),
+                listed_at: Some(format!("sparse/images.txt image {}", i + 1)),
             });
         }
         Ok(Self {
@@ -276,12 +284,23 @@ impl Sequence {
     ///
     /// # Errors
     /// [`Error::Io`] for a missing image, [`Error::Parse`] for an undecodable image, a depth
-    /// image that is not 16-bit, or an image whose size differs from the camera's.
+    /// image that is not 16-bit, or an image whose size differs from the camera's; wrapped in
+    /// [`Error::Frame`], which names the list lines, where the layout has list files.
     ///
     /// # Panics
     /// If `i >= self.len()`.
     pub fn frame(&self, i: usize) -> Result<Frame> {
         let e = &self.entries[i];
+        self.load(e).map_err(|error| match &e.listed_at {
+            Some(listed_at) => Error::Frame {
+                listed_at: listed_at.clone(),
+                error: Box::new(error),
+            },
+            None => error,
+        })
+    }
+
+    fn load(&self, e: &FrameEntry) -> Result<Frame> {
         let k = self.camera.intrinsics;
         let size = (k.width, k.height);
         let mut rgb = images::load_rgb(&e.rgb, size)?;

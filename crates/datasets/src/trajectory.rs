@@ -86,13 +86,9 @@ impl Trajectory {
 
     /// The trajectory as TUM text (timestamps with 6 decimals, values with 9).
     pub fn to_tum(&self) -> String {
-        let mut s = String::from("# timestamp tx ty tz qx qy qz qw\n");
+        let mut s = String::from(TUM_HEADER);
         for (t, p) in self.timestamps.iter().zip(&self.poses) {
-            let (q, x) = (p.rotation, p.translation);
-            s += &format!(
-                "{t:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}\n",
-                x.x, x.y, x.z, q.x, q.y, q.z, q.w
-            );
+            s += &tum_line(*t, p);
         }
         s
     }
@@ -107,6 +103,19 @@ impl Trajectory {
             source,
         })
     }
+}
+
+/// The comment line that starts a TUM trajectory file.
+pub const TUM_HEADER: &str = "# timestamp tx ty tz qx qy qz qw\n";
+
+/// One pose as a TUM trajectory line, newline included (timestamp with 6 decimals, values
+/// with 9): what [`Trajectory::to_tum`] writes per pose, for writers that stream a trajectory.
+pub fn tum_line(t: f64, p: &Pose) -> String {
+    let (q, x) = (p.rotation, p.translation);
+    format!(
+        "{t:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}\n",
+        x.x, x.y, x.z, q.x, q.y, q.z, q.w
+    )
 }
 
 #[cfg(test)]

@@ -13,6 +13,8 @@ use crate::{Error, Result};
 pub(crate) struct ListEntry {
     pub timestamp_s: f64,
     pub file: PathBuf,
+    /// 1-based line in the list file.
+    pub line: usize,
 }
 
 /// Parses a TUM image list: `timestamp filename` per line, `#` comments, CRLF tolerated,
@@ -48,6 +50,7 @@ pub(crate) fn read_list(path: &Path) -> Result<Vec<ListEntry>> {
         out.push(ListEntry {
             timestamp_s,
             file: PathBuf::from(file),
+            line: n,
         });
     }
     if out.is_empty() {

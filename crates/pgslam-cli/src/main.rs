@@ -1,17 +1,25 @@
 //! The `pgslam` binary:
 //! - `pgslam run [SEQ_DIR] --out DIR [--config F] [--max-frames N] [--stride K]
-//!   [--resolution full|half] [--backend cpu|wgpu]`
+//!   [--resolution full|half] [--backend cpu|wgpu] [--on-bad-frame skip|stop] …`
+//!   (`pgslam run --help` lists all); exits 130 after SIGINT/SIGTERM, with the results written
 //! - `pgslam synth --preset P --out DIR [--frames N] [--seed S] [--width W --height H]`
 
 mod synth;
 
+use std::ops::ControlFlow;
 use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use datasets::{FrameSource, OpenOptions, Sequence};
 use perception::PrecomputedMasks;
-use pgslam::{Backend, Pipeline, PipelineConfig, Resolution, Run, RunOptions};
+use pgslam::{
+    Backend, BadFramePolicy, FrameOutcome, Pipeline, PipelineConfig, Resolution, Run, RunOptions,
+    RunStatus,
+};
 use synthetic::DemoRoom;
 
 #[derive(Parser)]
@@ -73,6 +81,10 @@ struct RunArgs {
     /// 1 dynamic, 2 + id per tracked instance; classes.json), the layout --masks reads.
     #[arg(long)]
     save_masks: bool,
+    /// A frame that cannot be loaded (missing or corrupt image): skip it with a warning
+    /// (listed in summary.json, no pose for it) or stop the run.
+    #[arg(long, default_value = "skip", value_name = "skip|stop")]
+    on_bad_frame: BadFramePolicy,
 }
 
 /// Frames in the demo scene's length when no sequence is given.
@@ -92,7 +104,10 @@ fn config(a: &RunArgs) -> anyhow::Result<PipelineConfig> {
     Ok(config)
 }
 
-fn run(a: &RunArgs) -> anyhow::Result<()> {
+/// Exit status of a run ended by SIGINT/SIGTERM (128 + SIGINT, the shell's convention).
+const EXIT_INTERRUPTED: u8 = 130;
+
+fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let config = config(a)?;
     let run = match &a.seq_dir {
         Some(dir) => {
@@ -102,16 +117,49 @@ fn run(a: &RunArgs) -> anyhow::Result<()> {
             };
             let seq =
                 Sequence::open(dir, &opts).with_context(|| format!("opening {}", dir.display()))?;
-            run_source(a, config, &seq)?
+            run_source(a, config, &seq)
         }
-        None => run_source(a, config, &DemoRoom::new(DEMO_FRAMES))?,
+        None => run_source(a, config, &DemoRoom::new(DEMO_FRAMES)),
     };
-    pgslam::write_results(&a.out, &run)?;
+    let run = run.map_err(|e| {
+        if a.out.join("summary.json").is_file() {
+            e.context(format!(
+                "the run failed; {} holds its results up to the failure (summary.json status \"failed\")",
+                a.out.display()
+            ))
+        } else {
+            e
+        }
+    })?;
     print_summary(a, &run);
-    Ok(())
+    if run.summary.status == RunStatus::Interrupted {
+        eprintln!(
+            "pgslam: interrupted after {} of {} frames; the results so far are in {} (status \"interrupted\")",
+            run.summary.frames_done,
+            run.summary.frames_total,
+            a.out.display()
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
-/// The run loop with a progress bar.
+/// A flag set by SIGINT or SIGTERM; a second signal ends the process at once.
+fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // Registered first, so it sees the flag before this signal sets it.
+        signal_hook::flag::register_conditional_shutdown(
+            signal,
+            i32::from(EXIT_INTERRUPTED),
+            Arc::clone(&flag),
+        )?;
+        signal_hook::flag::register(signal, Arc::clone(&flag))?;
+    }
+    Ok(flag)
+}
+
+/// The run loop with a progress bar; SIGINT/SIGTERM end it after the current frame.
 fn run_source<S: FrameSource>(
     a: &RunArgs,
     config: PipelineConfig,
@@ -121,6 +169,8 @@ fn run_source<S: FrameSource>(
         stride: a.stride,
         max_frames: a.max_frames,
         save_masks: a.save_masks.then(|| a.out.join("masks")),
+        results: Some(a.out.clone()),
+        on_bad_frame: a.on_bad_frame,
     };
     pgslam::prepare_out_dir(&a.out, a.force)?;
     pgslam::write_config(&a.out, &config)?;
@@ -130,6 +180,7 @@ fn run_source<S: FrameSource>(
             .with_context(|| format!("opening the masks in {}", dir.display()))?;
         pipeline = pipeline.with_precomputed_masks(masks);
     }
+    let stop = interrupt_flag()?;
     let total = (source.len().div_ceil(a.stride.max(1))).min(a.max_frames.unwrap_or(usize::MAX));
     eprintln!("pgslam: {} — {total} frames", source.name());
     let bar = indicatif::ProgressBar::new(total as u64);
@@ -137,36 +188,54 @@ fn run_source<S: FrameSource>(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    let trace = std::env::var_os("PGSLAM_TRACE").is_some();
     let run = pgslam::run(pipeline, source, &opts, &mut |p| {
-        let loss = p
-            .report
-            .mapping_loss
-            .map_or(String::new(), |l| format!(", map loss {l:.4}"));
-        bar.set_message(format!(
-            "{:.2} fps, dynamic {:.1} %{loss}",
-            p.fps,
-            100.0 * p.report.dynamic_fraction
-        ));
-        if std::env::var_os("PGSLAM_TRACE").is_some() {
-            eprintln!(
-                "frame {}: tracked {}, dynamic {:.2} %",
-                p.processed,
-                p.report.tracked,
-                100.0 * p.report.dynamic_fraction
-            );
+        match p.outcome {
+            FrameOutcome::Processed(report) => {
+                let loss = report
+                    .mapping_loss
+                    .map_or(String::new(), |l| format!(", map loss {l:.4}"));
+                bar.set_message(format!(
+                    "{:.2} fps, dynamic {:.1} %{loss}",
+                    p.fps,
+                    100.0 * report.dynamic_fraction
+                ));
+                if trace {
+                    bar.println(format!(
+                        "frame {}: tracked {}, dynamic {:.2} %",
+                        p.processed,
+                        report.tracked,
+                        100.0 * report.dynamic_fraction
+                    ));
+                }
+            }
+            FrameOutcome::Skipped(s) => {
+                bar.println(format!("warning: skipped frame {}: {}", s.index, s.reason));
+            }
         }
         bar.inc(1);
-    })?;
+        if stop.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
     bar.finish();
-    Ok(run)
+    Ok(run?)
 }
 
 fn print_summary(a: &RunArgs, run: &Run) {
     let s = &run.summary;
     println!(
         "frames {}  fps {:.2}  Gaussians {}  local maps {}",
-        s.frames, s.fps, s.gaussians, s.local_maps
+        s.frames_done, s.fps, s.gaussians, s.local_maps
     );
+    if !s.skipped_frames.is_empty() {
+        println!(
+            "skipped {} unreadable frames (listed in summary.json)",
+            s.skipped_frames.len()
+        );
+    }
     if let Some(ate) = &s.ate {
         println!(
             "ATE RMSE {:.2} cm over {} pairs ({})",
@@ -182,9 +251,9 @@ fn print_summary(a: &RunArgs, run: &Run) {
     println!("results in {}", a.out.display());
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> anyhow::Result<ExitCode> {
     match Cli::parse().command {
         Command::Run(a) => run(&a),
-        Command::Synth(a) => synth::run(&a),
+        Command::Synth(a) => synth::run(&a).map(|()| ExitCode::SUCCESS),
     }
 }

@@ -9,14 +9,15 @@ pub enum Error {
     #[error(transparent)]
     Render(#[from] splat_core::Error),
     /// A frame could not be loaded from its source.
-    #[error("frame {index} of {source_name}: {source}")]
+    // The message carries the whole cause, so it is not also chained as a `source`.
+    #[error("frame {index} of {source_name}: {error}")]
     Frame {
         /// The source's name.
         source_name: String,
         /// Frame index in the source.
         index: usize,
         /// What the source reported.
-        source: Box<dyn std::error::Error + Send + Sync>,
+        error: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A dynamic-mask source failed.
     #[error(transparent)]

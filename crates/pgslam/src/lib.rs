@@ -15,7 +15,7 @@
 //! use pgslam::{Pipeline, PipelineConfig, RunOptions};
 //! # fn f() -> Result<(), Box<dyn std::error::Error>> {
 //! let seq = datasets::Sequence::open("fr1_rpy".as_ref(), &Default::default())?;
-//! let run = pgslam::run(Pipeline::new(PipelineConfig::default())?, &seq, &RunOptions::default(), &mut |_| {})?;
+//! let run = pgslam::run(Pipeline::new(PipelineConfig::default())?, &seq, &RunOptions::default(), &mut |_| std::ops::ControlFlow::Continue(()))?;
 //! println!("ATE {:?}", run.summary.ate.map(|a| a.rmse_m));
 //! # Ok(()) }
 //! ```
@@ -35,6 +35,6 @@ pub use error::{Error, Result};
 pub use output::{prepare_out_dir, write_config, write_results};
 pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
 pub use run::{
-    ATE_CONVENTION, AteSummary, FrameProgress, LoopSummary, Run, RunOptions, RunSummary, StageMs,
-    run,
+    ATE_CONVENTION, AteSummary, BadFramePolicy, FrameOutcome, FrameProgress, LoopSummary, Run,
+    RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, run,
 };

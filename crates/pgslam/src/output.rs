@@ -1,11 +1,19 @@
 //! The result files of a run: `trajectory.txt` (TUM), `map.ply` (3DGS layout), `summary.json`
 //! and the resolved `config.toml`.
+//!
+//! While a run goes ([`RunFolder`]) `trajectory.txt` gains each frame's pose as estimated
+//! online, flushed, and `summary.json` says `running`; when the run ends the trajectory is
+//! replaced by the corrected one (local-map alignment and loop closure move earlier poses) and
+//! the map and final summary are written. Every replacement is written to `NAME.tmp` and
+//! renamed, so a file is never seen half written.
 
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
-use crate::{Error, PipelineConfig, Result, Run};
+use crate::{Error, Pipeline, PipelineConfig, Result, Run, RunSummary};
 
-/// What a run writes into its folder (files and the `--save-masks` folder).
+/// What a run writes into its folder (files and the `--save-masks` folder); `NAME.tmp` of
+/// each may be left by a run that was killed.
 const RUN_ENTRIES: [&str; 5] = [
     "config.toml",
     "summary.json",
@@ -13,6 +21,92 @@ const RUN_ENTRIES: [&str; 5] = [
     "map.ply",
     "masks",
 ];
+
+fn is_run_entry(name: &str) -> bool {
+    let base = name.strip_suffix(".tmp").unwrap_or(name);
+    RUN_ENTRIES.contains(&base)
+}
+
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes `path` through `NAME.tmp` and a rename.
+fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    write(&tmp)?;
+    std::fs::rename(&tmp, path).map_err(io_error(path))
+}
+
+/// A run folder kept current while the run goes (see the module docs).
+pub(crate) struct RunFolder {
+    dir: PathBuf,
+    trajectory: std::fs::File,
+}
+
+impl RunFolder {
+    /// Creates `dir` and a `trajectory.txt` holding only its header.
+    pub(crate) fn start(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+        let path = dir.join("trajectory.txt");
+        let mut trajectory = std::fs::File::create(&path).map_err(io_error(&path))?;
+        trajectory
+            .write_all(datasets::TUM_HEADER.as_bytes())
+            .map_err(io_error(&path))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            trajectory,
+        })
+    }
+
+    /// Appends one frame's pose and flushes it to the file.
+    pub(crate) fn append_pose(&mut self, timestamp_s: f64, pose: &splat_core::Pose) -> Result<()> {
+        let path = self.dir.join("trajectory.txt");
+        self.trajectory
+            .write_all(datasets::tum_line(timestamp_s, pose).as_bytes())
+            .and_then(|()| self.trajectory.flush())
+            .map_err(io_error(&path))
+    }
+
+    /// Replaces `summary.json`.
+    pub(crate) fn write_summary(&self, summary: &RunSummary) -> Result<()> {
+        write_summary(&self.dir, summary)
+    }
+
+    /// The final files: corrected trajectory, map, summary.
+    pub(crate) fn finish(self, pipeline: &Pipeline, summary: &RunSummary) -> Result<()> {
+        drop(self.trajectory);
+        write_files(&self.dir, pipeline, summary)
+    }
+}
+
+fn write_summary(dir: &Path, summary: &RunSummary) -> Result<()> {
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
+    write_atomic(&path, |tmp| {
+        std::fs::write(tmp, &json).map_err(io_error(tmp))
+    })
+}
+
+fn write_files(dir: &Path, pipeline: &Pipeline, summary: &RunSummary) -> Result<()> {
+    write_atomic(&dir.join("trajectory.txt"), |tmp| {
+        Ok(pipeline.trajectory().write_tum(tmp)?)
+    })?;
+    write_atomic(&dir.join("map.ply"), |tmp| {
+        Ok(splat_core::ply::write_ply(
+            tmp,
+            &pipeline.background(),
+            splat_core::ply::PlyLayout::Standard,
+        )?)
+    })?;
+    // The summary last: once it says the run ended, the other files are there.
+    write_summary(dir, summary)
+}
 
 /// Makes `dir` ready for a new run's results. A missing or empty folder is fine. A folder that
 /// holds an earlier run is refused unless `force`, which removes that run's files first, so
@@ -36,10 +130,7 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    let foreign: Vec<&String> = names
-        .iter()
-        .filter(|n| !RUN_ENTRIES.contains(&n.as_str()))
-        .collect();
+    let foreign: Vec<&String> = names.iter().filter(|n| !is_run_entry(n)).collect();
     if !foreign.is_empty() {
         return Err(refuse(format!(
             "holds files that are not a pgslam run ({}); choose an empty or new folder",
@@ -76,30 +167,18 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
 /// # Errors
 /// [`Error::Io`] naming the folder or file.
 pub fn write_config(dir: &Path, config: &PipelineConfig) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let path = dir.join("config.toml");
-    std::fs::write(&path, config.to_toml()).map_err(|source| Error::Io { path, source })
+    std::fs::write(&path, config.to_toml()).map_err(io_error(&path))
 }
 
-/// Writes the trajectory, the background map and the summary of `run` into `dir`.
+/// Writes the trajectory, the background map and the summary of `run` into `dir`, each
+/// through a temporary file and a rename (for runs made without [`crate::RunOptions::results`]).
 ///
 /// # Errors
 /// [`Error::Io`] (or a trajectory/PLY error) naming the file.
 pub fn write_results(dir: &Path, run: &Run) -> Result<()> {
-    run.pipeline
-        .trajectory()
-        .write_tum(&dir.join("trajectory.txt"))?;
-    splat_core::ply::write_ply(
-        &dir.join("map.ply"),
-        &run.pipeline.background(),
-        splat_core::ply::PlyLayout::Standard,
-    )?;
-    let path = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&run.summary).expect("the summary serialises");
-    std::fs::write(&path, json).map_err(|source| Error::Io { path, source })
+    write_files(dir, &run.pipeline, &run.summary)
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! The one run loop: frames from any [`FrameSource`] through a [`Pipeline`], with a typed
 //! [`RunSummary`]. `pgslam run` and `cargo xtask eval` (through the binary) both use it.
 
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -8,10 +9,11 @@ use datasets::FrameSource;
 use eval::AteOptions;
 
 use crate::masks_out::MaskWriter;
+use crate::output::RunFolder;
 use crate::pipeline::KeyframePsnr;
 use crate::{Error, FrameReport, Pipeline, Result};
 
-/// Which frames of the source a run processes, and what it writes per frame.
+/// Which frames of the source a run processes, and what it writes while it runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RunOptions {
     /// Use every `stride`-th frame (≥ 1).
@@ -22,6 +24,13 @@ pub struct RunOptions {
     /// (`<timestamp>.png` 16-bit ids at the processing resolution + `classes.json`; see
     /// `masks_out`); frames for which no mask source ran get no file.
     pub save_masks: Option<PathBuf>,
+    /// The run folder, written as the run goes ([`RunFolder`]): `trajectory.txt` gains a line
+    /// per frame, `summary.json` says `running` from the start, and whatever ends the run —
+    /// the last frame, an interrupt, an error — leaves the final files there. The caller
+    /// prepares it ([`crate::prepare_out_dir`]).
+    pub results: Option<PathBuf>,
+    /// What to do with a frame the source cannot load.
+    pub on_bad_frame: BadFramePolicy,
 }
 
 impl Default for RunOptions {
@@ -30,21 +39,80 @@ impl Default for RunOptions {
             stride: 1,
             max_frames: None,
             save_masks: None,
+            results: None,
+            on_bad_frame: BadFramePolicy::Skip,
         }
     }
 }
 
-/// One processed frame, as a progress callback sees it.
+/// What a run does with a frame its source cannot load (a truncated PNG, a missing file).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BadFramePolicy {
+    /// Leave it out: no pose for its timestamp, listed in the summary's `skipped_frames`, and
+    /// reported to the progress callback.
+    #[default]
+    Skip,
+    /// End the run with [`Error::Frame`] (status `failed`).
+    Stop,
+}
+
+impl std::str::FromStr for BadFramePolicy {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "skip" => Ok(Self::Skip),
+            "stop" => Ok(Self::Stop),
+            other => Err(format!("'{other}' is not a bad-frame policy: skip or stop")),
+        }
+    }
+}
+
+/// How a run stands, as `summary.json` says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    /// Frames are still being processed (the file is rewritten after each).
+    Running,
+    /// Every selected frame was handled.
+    Complete,
+    /// The progress callback asked to stop (`pgslam run` on SIGINT/SIGTERM).
+    Interrupted,
+    /// An error ended the run; the summary's `error` says which.
+    Failed,
+}
+
+/// A frame the run left out.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SkippedFrame {
+    /// Index in the source.
+    pub index: usize,
+    /// Why (the load error, naming the file and its list line).
+    pub reason: String,
+}
+
+/// What happened to one frame of the run.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FrameProgress {
-    /// Frames processed so far, this one included.
+pub enum FrameOutcome<'a> {
+    /// The pipeline processed it.
+    Processed(FrameReport),
+    /// The source could not load it and it was left out ([`BadFramePolicy::Skip`]).
+    Skipped(&'a SkippedFrame),
+}
+
+/// One handled frame, as a progress callback sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameProgress<'a> {
+    /// Frames handled so far (processed or skipped), this one included.
     pub processed: usize,
-    /// Frames the run will process.
+    /// Frames the run will handle.
     pub total: usize,
     /// Frames per second so far.
     pub fps: f64,
-    /// What happened to this frame.
-    pub report: FrameReport,
+    /// Index of this frame in the source.
+    pub index: usize,
+    /// What happened to it.
+    pub outcome: FrameOutcome<'a>,
 }
 
 /// The ATE convention of every summary (`pgslam run` and `cargo xtask eval` alike): TUM's
@@ -104,12 +172,23 @@ pub struct LoopSummary {
 /// What a run did and how well, as written to `summary.json`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunSummary {
+    /// Whether the run is going, finished, interrupted or failed.
+    pub status: RunStatus,
+    /// The error that ended a `failed` run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     /// The source's name.
     pub sequence: String,
     /// The rasterizer (`cpu`, `wgpu`).
     pub backend: String,
-    /// Frames processed.
-    pub frames: usize,
+    /// Frames the run selected (after stride and `max_frames`).
+    pub frames_total: usize,
+    /// Frames processed (skipped ones not counted).
+    #[serde(alias = "frames")]
+    pub frames_done: usize,
+    /// Frames the source could not load, left out of the trajectory.
+    #[serde(default)]
+    pub skipped_frames: Vec<SkippedFrame>,
     /// Frames whose tracking failed.
     pub tracking_failures: usize,
     /// Wall-clock time of the frame loop, seconds.
@@ -141,7 +220,7 @@ pub struct RunSummary {
     pub ate: Option<AteSummary>,
 }
 
-/// A finished run: the pipeline (trajectory, maps) and its summary.
+/// A finished (or interrupted) run: the pipeline (trajectory, maps) and its summary.
 pub struct Run {
     /// The pipeline after the last frame.
     pub pipeline: Pipeline,
@@ -150,23 +229,24 @@ pub struct Run {
 }
 
 /// Runs `pipeline` over the frames of `source` that `opts` selects, calling `on_frame` after
-/// each, and summarises the run (ATE when the source has ground truth).
+/// each, and summarises the run (ATE when the source has ground truth). `on_frame` returning
+/// [`ControlFlow::Break`] ends the run after that frame with status `interrupted`.
+///
+/// With [`RunOptions::results`] the run folder is kept current as the run goes, and is
+/// complete whatever ends the run: after an error it holds the poses, map and summary (status
+/// `failed`, with the error) of the frames before it, and the error is then returned.
 ///
 /// # Errors
 /// [`Error::Invalid`] when the options select no frame, [`Error::Frame`] naming the frame a
-/// source could not load, render errors, and [`Error::Metric`] when the trajectory cannot be
-/// scored against the ground truth.
+/// source could not load ([`BadFramePolicy::Stop`]), render errors, [`Error::Io`] for the run
+/// folder, and [`Error::Metric`] when a complete trajectory cannot be scored against the
+/// ground truth.
 pub fn run<S: FrameSource>(
     mut pipeline: Pipeline,
     source: &S,
     opts: &RunOptions,
-    on_frame: &mut dyn FnMut(&FrameProgress),
+    on_frame: &mut dyn FnMut(&FrameProgress<'_>) -> ControlFlow<()>,
 ) -> Result<Run> {
-    let mut masks = opts
-        .save_masks
-        .as_deref()
-        .map(MaskWriter::create)
-        .transpose()?;
     if opts.stride == 0 {
         return Err(Error::Invalid("the stride must be at least 1".into()));
     }
@@ -183,74 +263,217 @@ pub fn run<S: FrameSource>(
             opts.max_frames
         )));
     }
-    let start = Instant::now();
-    let (mut io_ms, mut failures, mut dynamic_sum, mut ghosts) = (0.0, 0usize, 0.0, 0usize);
+    let mut masks = opts
+        .save_masks
+        .as_deref()
+        .map(MaskWriter::create)
+        .transpose()?;
+    let mut tally = Tally::new(source.name(), pipeline.backend_name(), indices.len());
+    let mut folder = opts.results.as_deref().map(RunFolder::start).transpose()?;
+    if let Some(f) = &mut folder {
+        f.write_summary(&tally.summary(&pipeline, RunStatus::Running))?;
+    }
+    let ended = frame_loop(
+        &mut pipeline,
+        source,
+        opts,
+        &indices,
+        &mut tally,
+        &mut Writers {
+            folder: folder.as_mut(),
+            masks: masks.as_mut(),
+        },
+        on_frame,
+    );
+    let status = match &ended {
+        Ok(s) => *s,
+        Err(_) => RunStatus::Failed,
+    };
+    let finished = finish(&mut pipeline, source, &tally, status, ended.as_ref().err());
+    // Whatever ended the run, what it has is written before any error is returned; a write
+    // error after a failed frame must not hide the failure.
+    let written = match (&finished, folder) {
+        (Ok(summary), Some(f)) => f.finish(&pipeline, summary),
+        _ => Ok(()),
+    };
+    let masks_written = masks.map_or(Ok(()), MaskWriter::finish);
+    ended?;
+    let summary = finished?;
+    written?;
+    masks_written?;
+    Ok(Run { pipeline, summary })
+}
+
+/// The run's files, written per frame.
+struct Writers<'a> {
+    folder: Option<&'a mut RunFolder>,
+    masks: Option<&'a mut MaskWriter>,
+}
+
+/// Handles the selected frames until the last, an interrupt or an error.
+fn frame_loop<S: FrameSource>(
+    pipeline: &mut Pipeline,
+    source: &S,
+    opts: &RunOptions,
+    indices: &[usize],
+    tally: &mut Tally,
+    out: &mut Writers<'_>,
+    on_frame: &mut dyn FnMut(&FrameProgress<'_>) -> ControlFlow<()>,
+) -> Result<RunStatus> {
     for (n, &i) in indices.iter().enumerate() {
         let t = Instant::now();
-        let frame = source.frame(i).map_err(|e| Error::Frame {
+        let loaded = source.frame(i).map_err(|e| Error::Frame {
             source_name: source.name(),
             index: i,
-            source: Box::new(e),
-        })?;
-        io_ms += t.elapsed().as_secs_f64() * 1e3;
-        let timestamp_s = frame.timestamp_s;
-        let report = pipeline.process(frame)?;
-        failures += usize::from(!report.tracked);
-        dynamic_sum += report.dynamic_fraction;
-        ghosts += report.ghosts_removed;
-        if let Some(m) = &mut masks {
-            m.write(
-                timestamp_s,
-                pipeline.latest_dynamic_mask(),
-                pipeline.latest_instances(),
-            )?;
-        }
-        on_frame(&FrameProgress {
+            error: Box::new(e),
+        });
+        tally.io_ms += t.elapsed().as_secs_f64() * 1e3;
+        let outcome = match loaded {
+            Ok(frame) => {
+                let timestamp_s = frame.timestamp_s;
+                let report = pipeline.process(frame)?;
+                tally.record(&report);
+                if let Some(f) = out.folder.as_deref_mut() {
+                    f.append_pose(timestamp_s, &report.pose)?;
+                }
+                if let Some(m) = out.masks.as_deref_mut() {
+                    m.write(
+                        timestamp_s,
+                        pipeline.latest_dynamic_mask(),
+                        pipeline.latest_instances(),
+                    )?;
+                }
+                FrameOutcome::Processed(report)
+            }
+            Err(e) if opts.on_bad_frame == BadFramePolicy::Skip => {
+                tally.skipped.push(SkippedFrame {
+                    index: i,
+                    reason: e.to_string(),
+                });
+                FrameOutcome::Skipped(tally.skipped.last().expect("just pushed"))
+            }
+            Err(e) => return Err(e),
+        };
+        let flow = on_frame(&FrameProgress {
             processed: n + 1,
             total: indices.len(),
-            fps: (n + 1) as f64 / start.elapsed().as_secs_f64(),
-            report,
+            fps: (n + 1) as f64 / tally.start.elapsed().as_secs_f64(),
+            index: i,
+            outcome,
         });
+        if let Some(f) = out.folder.as_deref_mut() {
+            f.write_summary(&tally.summary(pipeline, RunStatus::Running))?;
+        }
+        if flow.is_break() {
+            return Ok(RunStatus::Interrupted);
+        }
     }
-    let wall_s = start.elapsed().as_secs_f64();
-    let ate = match source.groundtruth() {
-        Some(gt) => Some(ate_summary(&eval::ate(
-            gt,
-            pipeline.trajectory(),
-            &ATE_CONVENTION,
-        )?)),
-        None => None,
-    };
-    if let Some(m) = masks {
-        m.finish()?;
+    Ok(RunStatus::Complete)
+}
+
+/// The final summary: ATE and keyframe PSNR added to the tally. A complete run must be
+/// scorable; an interrupted or failed one is scored where it can be, its partial trajectory
+/// being worth a figure but not another error.
+fn finish<S: FrameSource>(
+    pipeline: &mut Pipeline,
+    source: &S,
+    tally: &Tally,
+    status: RunStatus,
+    error: Option<&Error>,
+) -> Result<RunSummary> {
+    let mut summary = tally.summary(pipeline, status);
+    summary.error = error.map(ToString::to_string);
+    let complete = status == RunStatus::Complete;
+    if let Some(gt) = source.groundtruth()
+        && !pipeline.trajectory().is_empty()
+    {
+        match eval::ate(gt, pipeline.trajectory(), &ATE_CONVENTION) {
+            Ok(a) => summary.ate = Some(ate_summary(&a)),
+            Err(e) if complete => return Err(e.into()),
+            Err(_) => {}
+        }
     }
-    let psnr = pipeline.keyframe_psnr()?;
-    let summary = RunSummary {
-        sequence: source.name(),
-        backend: pipeline.backend_name().into(),
-        frames: indices.len(),
-        tracking_failures: failures,
-        wall_s,
-        fps: indices.len() as f64 / wall_s,
-        stage_ms: StageMs {
-            io: io_ms,
-            tracking: pipeline.times.tracking_ms,
-            detection: pipeline.times.detection_ms,
-            masks: pipeline.times.masks_ms,
-            mapping: pipeline.times.mapping_ms,
-        },
-        peak_rss_mib: peak_rss_mib(),
-        gaussians: pipeline.local_maps().map(|m| m.cloud.len()).sum(),
-        local_maps: pipeline.local_maps().count(),
-        loops_closed: pipeline.loops().iter().map(loop_summary).collect(),
-        keyframes: pipeline.local_maps().map(|m| m.keyframes.len()).sum(),
-        keyframe_psnr_db: psnr.map(|p: KeyframePsnr| p.mean_db),
-        keyframe_psnr_static_db: psnr.map(|p| p.static_mean_db),
-        dynamic_fraction: dynamic_sum / indices.len() as f64,
-        ghosts_removed: ghosts,
-        ate,
-    };
-    Ok(Run { pipeline, summary })
+    match pipeline.keyframe_psnr() {
+        Ok(psnr) => {
+            summary.keyframe_psnr_db = psnr.map(|p: KeyframePsnr| p.mean_db);
+            summary.keyframe_psnr_static_db = psnr.map(|p| p.static_mean_db);
+        }
+        Err(e) if complete => return Err(e),
+        Err(_) => {}
+    }
+    Ok(summary)
+}
+
+/// Running totals of the frame loop.
+struct Tally {
+    sequence: String,
+    backend: &'static str,
+    total: usize,
+    start: Instant,
+    io_ms: f64,
+    done: usize,
+    failures: usize,
+    dynamic_sum: f64,
+    ghosts: usize,
+    skipped: Vec<SkippedFrame>,
+}
+
+impl Tally {
+    fn new(sequence: String, backend: &'static str, total: usize) -> Self {
+        Self {
+            sequence,
+            backend,
+            total,
+            start: Instant::now(),
+            io_ms: 0.0,
+            done: 0,
+            failures: 0,
+            dynamic_sum: 0.0,
+            ghosts: 0,
+            skipped: Vec::new(),
+        }
+    }
+
+    fn record(&mut self, report: &FrameReport) {
+        self.done += 1;
+        self.failures += usize::from(!report.tracked);
+        self.dynamic_sum += report.dynamic_fraction;
+        self.ghosts += report.ghosts_removed;
+    }
+
+    /// The summary so far, without the figures that need the finished run (ATE, PSNR).
+    fn summary(&self, pipeline: &Pipeline, status: RunStatus) -> RunSummary {
+        let wall_s = self.start.elapsed().as_secs_f64();
+        RunSummary {
+            status,
+            error: None,
+            sequence: self.sequence.clone(),
+            backend: self.backend.into(),
+            frames_total: self.total,
+            frames_done: self.done,
+            skipped_frames: self.skipped.clone(),
+            tracking_failures: self.failures,
+            wall_s,
+            fps: self.done as f64 / wall_s.max(1e-9),
+            stage_ms: StageMs {
+                io: self.io_ms,
+                tracking: pipeline.times.tracking_ms,
+                detection: pipeline.times.detection_ms,
+                masks: pipeline.times.masks_ms,
+                mapping: pipeline.times.mapping_ms,
+            },
+            peak_rss_mib: peak_rss_mib(),
+            gaussians: pipeline.local_maps().map(|m| m.cloud.len()).sum(),
+            local_maps: pipeline.local_maps().count(),
+            loops_closed: pipeline.loops().iter().map(loop_summary).collect(),
+            keyframes: pipeline.local_maps().map(|m| m.keyframes.len()).sum(),
+            keyframe_psnr_db: None,
+            keyframe_psnr_static_db: None,
+            dynamic_fraction: self.dynamic_sum / self.done.max(1) as f64,
+            ghosts_removed: self.ghosts,
+            ate: None,
+        }
+    }
 }
 
 fn ate_summary(a: &eval::Ate) -> AteSummary {
