@@ -43,6 +43,42 @@ struct CameraFile {
     distortion: Option<[f64; 5]>,
 }
 
+/// Image sides a camera file may give: 4 px still halves (`resolution = "half"`), and above
+/// 16384 px a frame would not fit in memory anyway.
+const SIDE_PX: std::ops::RangeInclusive<u32> = 4..=16384;
+
+/// Values a valid TOML file can hold but no camera has: the first as `(key, reason)`.
+fn check_ranges(f: &CameraFile) -> std::result::Result<(), (&'static str, String)> {
+    for (key, side) in [("width", f.width), ("height", f.height)] {
+        if !SIDE_PX.contains(&side) {
+            return Err((key, format!("{key} = {side} px: must be in [4, 16384]")));
+        }
+    }
+    let (w, h) = (f.width as f32, f.height as f32);
+    for (key, c, side) in [("cx", f.cx, w), ("cy", f.cy, h)] {
+        if !(0.0..=side).contains(&c) {
+            return Err((
+                key,
+                format!("{key} = {c}: the principal point must lie in the image, [0, {side}]"),
+            ));
+        }
+    }
+    // 0.1 × the side is a field of view of 170°, 100 × the side one of 0.6°.
+    for (key, focal, side) in [("fx", f.fx, w), ("fy", f.fy, h)] {
+        if !(0.1 * side..=100.0 * side).contains(&focal) {
+            return Err((
+                key,
+                format!(
+                    "{key} = {focal} px: must be in [{}, {}] (0.1 to 100 times the image side)",
+                    0.1 * side,
+                    100.0 * side
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl CameraModel {
     /// Reads a camera file (format in the docs of this module's `CameraFile`; see the README).
     ///
@@ -63,6 +99,14 @@ impl CameraModel {
         })?;
         let intrinsics = Intrinsics::try_new(f.fx, f.fy, f.cx, f.cy, f.width, f.height)
             .map_err(|e| bad(0, e.to_string()))?;
+        check_ranges(&f).map_err(|(key, reason)| {
+            // The key's own line, for the editor to jump to.
+            let line = text
+                .lines()
+                .position(|l| l.trim_start().starts_with(key))
+                .map_or(0, |i| i + 1);
+            bad(line, reason)
+        })?;
         if !(f.depth_scale > 0.0 && f.depth_scale.is_finite()) {
             return Err(bad(0, format!("depth_scale {} must be > 0", f.depth_scale)));
         }
@@ -161,11 +205,71 @@ mod tests {
             (good.replace("fx = 500.0", "fx = -1.0"), "focal"),
             (good.replace("depth_scale = 1000.0\n", ""), "depth_scale"),
             (format!("{good}fps = 30\n"), "unknown field"),
+            (
+                good.replace("cx = 319.5", "cx = 3195.0"),
+                ":3: cx = 3195: the principal point",
+            ),
+            (
+                good.replace("width = 640", "width = 2"),
+                ":5: width = 2 px: must be in",
+            ),
+            (
+                good.replace("fy = 500.0", "fy = 1.0"),
+                ":2: fy = 1 px: must be in [48, 48000]",
+            ),
         ] {
             std::fs::write(&p, text).unwrap();
             let e = CameraModel::read(&p).unwrap_err().to_string();
             assert!(e.contains("camera.toml") && e.contains(want), "{e}");
         }
+    }
+
+    #[test]
+    fn generated_camera_files_never_panic() {
+        let dir = std::env::temp_dir().join(format!("pgslam-camgen-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("camera.toml");
+        let values = [
+            "0",
+            "-1",
+            "1",
+            "1e30",
+            "nan",
+            "inf",
+            "-inf",
+            "0.5",
+            "4294967296",
+            "\"x\"",
+        ];
+        let keys = ["fx", "fy", "cx", "cy", "width", "height", "depth_scale"];
+        let (mut ok, mut refused) = (0, 0);
+        for key in keys {
+            for v in values {
+                let text = keys
+                    .iter()
+                    .map(|k| {
+                        let d = match *k {
+                            "width" => "640",
+                            "height" => "480",
+                            "depth_scale" => "1000.0",
+                            "cx" | "cy" => "200.0",
+                            _ => "500.0",
+                        };
+                        format!("{k} = {}\n", if *k == key { v } else { d })
+                    })
+                    .collect::<String>();
+                std::fs::write(&p, text).unwrap();
+                match CameraModel::read(&p) {
+                    Ok(_) => ok += 1,
+                    Err(e) => {
+                        assert!(e.to_string().contains("camera.toml"), "{e}");
+                        refused += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(ok + refused, keys.len() * values.len());
+        assert!(refused > 50 && ok > 3, "{ok} read, {refused} refused");
     }
 
     #[test]

@@ -17,8 +17,8 @@ use clap::{Args, Parser, Subcommand};
 use datasets::{FrameSource, OpenOptions, Sequence};
 use perception::PrecomputedMasks;
 use pgslam::{
-    Backend, BadFramePolicy, FrameOutcome, Pipeline, PipelineConfig, Resolution, Run, RunOptions,
-    RunStatus,
+    Backend, BadFramePolicy, Blackout, FrameOutcome, Pipeline, PipelineConfig, Resolution, Run,
+    RunOptions, RunStatus,
 };
 use synthetic::DemoRoom;
 
@@ -189,9 +189,41 @@ fn run_source<S: FrameSource>(
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let trace = std::env::var_os("PGSLAM_TRACE").is_some();
+    // Above the bar on a terminal; plain lines when stderr is not one (the bar is hidden then,
+    // and its own `println` with it).
+    let say = |line: String| bar.suspend(|| eprintln!("{line}"));
+    // The blackout under way: what is missing, and since how many frames.
+    let mut blackout: Option<(Blackout, usize)> = None;
     let run = pgslam::run(pipeline, source, &opts, &mut |p| {
         match p.outcome {
             FrameOutcome::Processed(report) => {
+                match (blackout, report.blackout) {
+                    (Some((was, n)), now) if now != Some(was) => say(format!(
+                        "frame {}: {was} over after {n} frames; tracking {}",
+                        p.index,
+                        if report.tracked {
+                            "resumed"
+                        } else {
+                            "not resumed yet"
+                        }
+                    )),
+                    _ => {}
+                }
+                blackout = match (blackout, report.blackout) {
+                    (Some((was, n)), Some(now)) if now == was => Some((was, n + 1)),
+                    (_, Some(now)) => {
+                        say(format!(
+                            "warning: frame {}: {now}; {}",
+                            p.index,
+                            match now {
+                                Blackout::NoDepth => "no pose and no mapping until depth returns",
+                                Blackout::NoImage => "tracked on depth alone, not mapped",
+                            }
+                        ));
+                        Some((now, 1))
+                    }
+                    (_, None) => None,
+                };
                 let loss = report
                     .mapping_loss
                     .map_or(String::new(), |l| format!(", map loss {l:.4}"));
@@ -201,7 +233,7 @@ fn run_source<S: FrameSource>(
                     100.0 * report.dynamic_fraction
                 ));
                 if trace {
-                    bar.println(format!(
+                    say(format!(
                         "frame {}: tracked {}, dynamic {:.2} %",
                         p.processed,
                         report.tracked,
@@ -210,7 +242,7 @@ fn run_source<S: FrameSource>(
                 }
             }
             FrameOutcome::Skipped(s) => {
-                bar.println(format!("warning: skipped frame {}: {}", s.index, s.reason));
+                say(format!("warning: skipped frame {}: {}", s.index, s.reason));
             }
         }
         bar.inc(1);

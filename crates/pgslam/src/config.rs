@@ -6,7 +6,7 @@ use mapping_bg::MappingConfig;
 use perception::{GeometricConfig, InstanceTrackerConfig, PersonConfig};
 use tracking::TrackingConfig;
 
-use crate::{Backend, Error, Result};
+use crate::{Backend, Error, RecoveryConfig, Result};
 
 /// Processing resolution.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
@@ -99,6 +99,8 @@ pub struct PipelineConfig {
     pub tracking: TrackingConfig,
     /// Background mapping.
     pub mapping: MappingConfig,
+    /// Sensor blackouts and relocalisation.
+    pub recovery: RecoveryConfig,
 }
 
 impl Default for PipelineConfig {
@@ -111,6 +113,7 @@ impl Default for PipelineConfig {
             perception: PerceptionConfig::default(),
             tracking: TrackingConfig::default(),
             mapping: MappingConfig::default(),
+            recovery: RecoveryConfig::default(),
         }
     }
 }

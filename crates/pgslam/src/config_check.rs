@@ -23,7 +23,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("tracking.min_inlier_ratio", 0.0, 1.0),
     ("tracking.huber_intensity", f64::MIN_POSITIVE, f64::MAX),
     ("tracking.huber_depth_m", f64::MIN_POSITIVE, f64::MAX),
-    ("mapping.window", 1.0, f64::MAX),
+    ("mapping.window", 1.0, 1e4),
     ("mapping.max_scale_m", f64::MIN_POSITIVE, f64::MAX),
     ("mapping.densify.stride", 1.0, f64::MAX),
     ("mapping.densify.new_observation_alpha", 0.0, 1.0),
@@ -31,6 +31,16 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("mapping.densify.prune_scale_m", f64::MIN_POSITIVE, f64::MAX),
     ("mapping.loop_closure.min_overlap", 0.0, 1.0),
     ("mapping.loop_closure.min_fit", 0.0, 1.0),
+    // Counts of work per frame: far beyond any use, a value only makes the run never end.
+    ("tracking.solver.max_iterations", 0.0, 1e4),
+    ("mapping.iterations", 0.0, 1e4),
+    ("mapping.align.alternations", 0.0, 100.0),
+    ("mapping.align.icp_iterations", 0.0, 1e4),
+    ("mapping.align.appearance_iterations", 0.0, 1e4),
+    ("mapping.align.samples", 0.0, 1e7),
+    ("mapping.loop_closure.graph_iterations", 0.0, 1e4),
+    ("recovery.min_depth_fraction", 0.0, 1.0),
+    ("recovery.min_intensity_std", 0.0, 1.0),
 ];
 
 /// The first value of `cfg` out of range, as a message naming key, value and range.

@@ -27,6 +27,7 @@ mod error;
 mod masks_out;
 mod output;
 mod pipeline;
+mod recovery;
 mod run;
 
 pub use backend::Backend;
@@ -34,7 +35,8 @@ pub use config::{PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
 pub use output::{prepare_out_dir, write_config, write_results};
 pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
+pub use recovery::{Blackout, RecoveryConfig};
 pub use run::{
-    ATE_CONVENTION, AteSummary, BadFramePolicy, FrameOutcome, FrameProgress, LoopSummary, Run,
-    RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, run,
+    ATE_CONVENTION, AteSummary, BadFramePolicy, BlackoutFrame, FrameOutcome, FrameProgress,
+    LoopSummary, Run, RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, run,
 };

@@ -12,7 +12,7 @@ use perception::{
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::CameraTracker;
 
-use crate::{PipelineConfig, Resolution, Result};
+use crate::{Blackout, PipelineConfig, Resolution, Result};
 
 /// Milliseconds spent per stage, summed over the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -31,8 +31,10 @@ pub struct StageTimes {
 /// What happened to one frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrameReport {
-    /// Estimated `world_from_camera`.
-    pub pose: Pose,
+    /// Estimated `world_from_camera`; `None` for a depth blackout, which has no pose.
+    pub pose: Option<Pose>,
+    /// Whether the frame was blacked out ([`crate::recovery`]).
+    pub blackout: Option<Blackout>,
     /// Whether tracking succeeded (else the constant-velocity prediction was kept).
     pub tracked: bool,
     /// Whether the frame became a keyframe.
@@ -87,6 +89,8 @@ pub struct Pipeline {
     instances: InstanceTracker,
     since_keyframe: usize,
     failures_in_a_row: usize,
+    /// Depth-blackout frames since the last pose: the next frame is relocalised.
+    gap: usize,
     /// Time per stage.
     pub times: StageTimes,
 }
@@ -128,6 +132,7 @@ impl Pipeline {
             instances: InstanceTracker::new(config.perception.instances),
             since_keyframe: 0,
             failures_in_a_row: 0,
+            gap: 0,
             times: StageTimes::default(),
         })
     }
@@ -160,7 +165,13 @@ impl Pipeline {
             Resolution::Full => frame,
             Resolution::Half => frame.downscaled(2),
         };
-        if self.background.needs_initialization() {
+        let blackout = self.config.recovery.assess(&frame);
+        let initializing = self.background.needs_initialization();
+        // No pose without depth; and a map must not begin with a frame that has no image.
+        if blackout == Some(Blackout::NoDepth) || (initializing && blackout.is_some()) {
+            return Ok(self.blacked_out(blackout));
+        }
+        if initializing {
             return self.initialize(frame);
         }
         // The people the detector finds in this frame, with the previous frame's dynamic
@@ -169,7 +180,7 @@ impl Pipeline {
         let people = self.detect_people(&frame)?;
         let first_pass = union_of([people.as_ref(), self.dynamic.as_ref()])?;
         let before = self.tracker.clone();
-        let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()))?;
+        let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
         let dynamic = union_of([
@@ -180,8 +191,9 @@ impl Pipeline {
             && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
         {
             self.tracker = before;
-            track = self.localize_stage_one(&without(&frame, Some(d)))?;
+            track = self.localize_stage_one(&without(&frame, Some(d)), blackout)?;
         }
+        self.gap = 0;
         let index = self.trajectory.len();
         self.trajectory.push(frame.timestamp_s, track.pose);
         // The foreground plugs in here, at the stage-1 pose: the foreground maps (§IV), stage 2
@@ -204,10 +216,15 @@ impl Pipeline {
             _ => Observation::from(frame),
         };
         self.dynamic = dynamic;
-        let step = self.mapping_step(track.ok);
+        let step = match self.mapping_step(track.ok) {
+            // A frame without image content would map black Gaussians.
+            _ if blackout.is_some() => MappingStep::Skip,
+            step => step,
+        };
         let mapping_loss = self.map_background(observation, track.pose, index, step)?;
         Ok(FrameReport {
-            pose: track.pose,
+            pose: Some(track.pose),
+            blackout,
             tracked: track.ok,
             keyframe: step != MappingStep::Skip,
             mapping_loss,
@@ -310,18 +327,67 @@ impl Pipeline {
         )))
     }
 
-    /// Stage 1: the pose of `frame` from the background alone.
-    fn localize_stage_one(&mut self, frame: &Frame) -> Result<tracking::TrackResult> {
+    /// A frame that cannot be localised (or cannot begin the map): no pose, no mapping; the
+    /// next frame with depth is relocalised.
+    fn blacked_out(&mut self, blackout: Option<Blackout>) -> FrameReport {
+        self.gap += 1;
+        // Its masks say nothing about the next frame.
+        self.dynamic = None;
+        FrameReport {
+            pose: None,
+            blackout,
+            tracked: false,
+            keyframe: false,
+            mapping_loss: None,
+            dynamic_fraction: 0.0,
+            ghosts_removed: 0,
+        }
+    }
+
+    /// Stage 1: the pose of `frame` from the background alone (on depth alone for a frame
+    /// without image content); relocalised after a depth blackout or when it fails.
+    fn localize_stage_one(
+        &mut self,
+        frame: &Frame,
+        blackout: Option<Blackout>,
+    ) -> Result<tracking::TrackResult> {
         let t = Instant::now();
-        let fallback = *self
+        let last = *self
             .trajectory
             .poses
             .last()
-            .expect("a pose per processed frame");
+            .expect("a pose before any tracked frame");
         let model = self.background.tracking_model();
-        let track = self
-            .tracker
-            .track(self.raster.as_mut(), &model, frame, fallback)?;
+        let raster = self.raster.as_mut();
+        let mut track = if self.gap > 0 {
+            None
+        } else if blackout == Some(Blackout::NoImage) {
+            Some(self.tracker.track_depth_only(raster, &model, frame, last)?)
+        } else {
+            Some(self.tracker.track(raster, &model, frame, last)?)
+        };
+        if track.is_none_or(|t| !t.ok) && self.config.recovery.relocalize_keyframes > 0 {
+            let mut candidates: Vec<Pose> = self.tracker.predict().into_iter().collect();
+            candidates.push(last);
+            let keyframes: Vec<Pose> = self
+                .background
+                .local_maps()
+                .flat_map(|m| m.keyframes.iter().map(|k| k.pose))
+                .collect();
+            let k = self.config.recovery.relocalize_keyframes;
+            candidates.extend(keyframes.iter().rev().take(k));
+            if let Some(found) = self
+                .tracker
+                .relocalize(raster, &model, frame, &candidates)?
+            {
+                track = Some(found);
+            }
+        }
+        let track = match track {
+            Some(t) => t,
+            // Nothing aligned after a gap: resume from the last pose, as a failed frame.
+            None => self.tracker.track(raster, &model, frame, last)?,
+        };
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(track)
     }
@@ -432,7 +498,8 @@ impl Pipeline {
         self.tracker.accept(pose);
         self.trajectory.push(timestamp, pose);
         Ok(FrameReport {
-            pose,
+            pose: Some(pose),
+            blackout: None,
             tracked: first,
             keyframe: true,
             mapping_loss: Some(loss),

@@ -11,7 +11,7 @@ use eval::AteOptions;
 use crate::masks_out::MaskWriter;
 use crate::output::RunFolder;
 use crate::pipeline::KeyframePsnr;
-use crate::{Error, FrameReport, Pipeline, Result};
+use crate::{Blackout, Error, FrameReport, Pipeline, Result};
 
 /// Which frames of the source a run processes, and what it writes while it runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -89,6 +89,15 @@ pub struct SkippedFrame {
     pub index: usize,
     /// Why (the load error, naming the file and its list line).
     pub reason: String,
+}
+
+/// A blacked-out frame ([`crate::RecoveryConfig`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BlackoutFrame {
+    /// Index in the source.
+    pub index: usize,
+    /// What it lacked.
+    pub kind: Blackout,
 }
 
 /// What happened to one frame of the run.
@@ -189,6 +198,10 @@ pub struct RunSummary {
     /// Frames the source could not load, left out of the trajectory.
     #[serde(default)]
     pub skipped_frames: Vec<SkippedFrame>,
+    /// Blacked-out frames: no valid depth (no pose) or no image content (depth-only
+    /// tracking, not mapped).
+    #[serde(default)]
+    pub blackout_frames: Vec<BlackoutFrame>,
     /// Frames whose tracking failed.
     pub tracking_failures: usize,
     /// Wall-clock time of the frame loop, seconds.
@@ -332,9 +345,9 @@ fn frame_loop<S: FrameSource>(
             Ok(frame) => {
                 let timestamp_s = frame.timestamp_s;
                 let report = pipeline.process(frame)?;
-                tally.record(&report);
-                if let Some(f) = out.folder.as_deref_mut() {
-                    f.append_pose(timestamp_s, &report.pose)?;
+                tally.record(i, &report);
+                if let (Some(f), Some(pose)) = (out.folder.as_deref_mut(), &report.pose) {
+                    f.append_pose(timestamp_s, pose)?;
                 }
                 if let Some(m) = out.masks.as_deref_mut() {
                     m.write(
@@ -416,6 +429,7 @@ struct Tally {
     dynamic_sum: f64,
     ghosts: usize,
     skipped: Vec<SkippedFrame>,
+    blackouts: Vec<BlackoutFrame>,
 }
 
 impl Tally {
@@ -431,12 +445,17 @@ impl Tally {
             dynamic_sum: 0.0,
             ghosts: 0,
             skipped: Vec::new(),
+            blackouts: Vec::new(),
         }
     }
 
-    fn record(&mut self, report: &FrameReport) {
+    fn record(&mut self, index: usize, report: &FrameReport) {
         self.done += 1;
-        self.failures += usize::from(!report.tracked);
+        // A frame without a pose did not fail tracking: there was nothing to track.
+        self.failures += usize::from(!report.tracked && report.pose.is_some());
+        if let Some(kind) = report.blackout {
+            self.blackouts.push(BlackoutFrame { index, kind });
+        }
         self.dynamic_sum += report.dynamic_fraction;
         self.ghosts += report.ghosts_removed;
     }
@@ -452,6 +471,7 @@ impl Tally {
             frames_total: self.total,
             frames_done: self.done,
             skipped_frames: self.skipped.clone(),
+            blackout_frames: self.blackouts.clone(),
             tracking_failures: self.failures,
             wall_s,
             fps: self.done as f64 / wall_s.max(1e-9),

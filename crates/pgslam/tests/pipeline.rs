@@ -185,9 +185,10 @@ fn frames_without_depth_do_not_break_the_pipeline() {
             // An empty depth image (sensor warming up, or a broken frame).
             f.depth.as_mut_slice().fill(0.0);
         }
-        p.process(f).unwrap();
+        let r = p.process(f).unwrap();
+        assert_eq!(r.pose.is_none(), i < 3, "frame {i}");
     }
-    assert_eq!(p.trajectory().len(), 20);
+    assert_eq!(p.trajectory().len(), 17, "no pose without depth");
     assert!(p.trajectory().poses.iter().all(|q| q.is_finite()));
     assert!(
         !p.background().is_empty(),
@@ -219,8 +220,9 @@ fn garbage_frames_fail_tracking_and_the_pipeline_recovers() {
             lost.push(i);
         }
     }
-    // Measured: frames 15–19 and 21–30 are lost (the first restarts land on garbage or on a
-    // stale prediction), tracking is back from frame 31.
+    // Measured: frames 15–19 are lost (the fifth failure begins the next local map); from
+    // frame 20 tracking passes its check again (frames 21–30 were lost too before failed
+    // frames were relocalised against the latest keyframes).
     assert!(
         lost.iter().all(|&i| i >= 15),
         "lost before the garbage: {lost:?}"

@@ -133,7 +133,80 @@ impl CameraTracker {
         frame: &Frame,
         fallback: Pose,
     ) -> splat_core::Result<TrackResult> {
+        self.track_with(raster, cloud, frame, fallback, self.config.weights)
+    }
+
+    /// [`Self::track`] on depth alone (λ_P = 0), for a frame whose image has no content: its
+    /// photometric residuals would pull the pose towards nothing.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn track_depth_only(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        fallback: Pose,
+    ) -> splat_core::Result<TrackResult> {
+        let weights = AppearanceWeights {
+            lambda_p: 0.0,
+            ..self.config.weights
+        };
+        self.track_with(raster, cloud, frame, fallback, weights)
+    }
+
+    fn track_with(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        fallback: Pose,
+        weights: AppearanceWeights,
+    ) -> splat_core::Result<TrackResult> {
         let predicted = self.predict().unwrap_or(fallback);
+        let result = self.align_from(raster, cloud, frame, predicted, weights)?;
+        self.accept(result.pose);
+        Ok(result)
+    }
+
+    /// Relocalisation: aligns `frame` from each of `candidates` (say the last pose and nearby
+    /// keyframe poses, after a sensor blackout or a failure) and keeps the alignment with the
+    /// highest inlier ratio. An accepted result replaces the tracker's pose and restarts its
+    /// motion model (the velocity before a gap says nothing about the motion after it); a
+    /// failed one leaves the tracker as it was.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn relocalize(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        candidates: &[Pose],
+    ) -> splat_core::Result<Option<TrackResult>> {
+        let mut best: Option<TrackResult> = None;
+        for &start in candidates {
+            let r = self.align_from(raster, cloud, frame, start, self.config.weights)?;
+            if r.ok && best.is_none_or(|b| r.alignment.inlier_ratio > b.alignment.inlier_ratio) {
+                best = Some(r);
+            }
+        }
+        if let Some(b) = &best {
+            self.reset_motion();
+            self.last = Some(b.pose);
+        }
+        Ok(best)
+    }
+
+    /// Stage 1 from `start`: the pose and whether it passed the inlier check (else `start`).
+    fn align_from(
+        &self,
+        raster: &mut dyn Rasterizer,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        start: Pose,
+        weights: AppearanceWeights,
+    ) -> splat_core::Result<TrackResult> {
         let cfg = &self.config;
         let levels = cfg.pyramid_levels.max(1);
         let observed = pyramid::build(
@@ -145,12 +218,12 @@ impl CameraTracker {
         let model = model_pyramid(
             raster,
             cloud,
-            &Camera::from_world_pose(frame.intrinsics, predicted),
+            &Camera::from_world_pose(frame.intrinsics, start),
             cfg.min_model_alpha,
             levels,
         )?;
         let term = PhotometricDepthTerm {
-            weights: cfg.weights,
+            weights,
             huber_intensity: cfg.huber_intensity,
             huber_depth_m: cfg.huber_depth_m,
             stride: 1,
@@ -159,11 +232,10 @@ impl CameraTracker {
         let ok =
             alignment.inlier_ratio >= cfg.min_inlier_ratio && alignment.model_from_obs.is_finite();
         let pose = if ok {
-            predicted * alignment.model_from_obs
+            start * alignment.model_from_obs
         } else {
-            predicted
+            start
         };
-        self.accept(pose);
         Ok(TrackResult {
             pose,
             ok,

@@ -98,6 +98,10 @@ pub fn build(
     let mut out = vec![level(intensity, depth, intrinsics)];
     while out.len() < levels {
         let prev = out.last().expect("non-empty");
+        // A level under 8 px says nothing about the pose; a small image gets fewer levels.
+        if prev.intrinsics.width < 16 || prev.intrinsics.height < 16 {
+            break;
+        }
         let (i2, d2) = downsample(&prev.intensity, &prev.depth);
         let k = prev.intrinsics.downscaled(2);
         out.push(level(i2, d2, k));
