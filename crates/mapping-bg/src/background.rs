@@ -11,7 +11,7 @@ use crate::{LocalMap, LoopClosure, MappingConfig, Observation, align_neighbours,
 /// A rigid correction `world' = correction · world` of the camera poses of the frames
 /// `first_frame..end_frame` (indices in the order frames were given to the map), which the
 /// owner of the trajectory applies. The maps themselves are already corrected.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Correction {
     /// First frame the correction applies to.
     pub first_frame: usize,
@@ -23,7 +23,7 @@ pub struct Correction {
 }
 
 /// The static background: local maps in the world frame, oldest first, the newest active.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct BackgroundMap {
     finished: Vec<LocalMap>,
     active: Option<LocalMap>,

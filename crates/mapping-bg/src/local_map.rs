@@ -9,7 +9,7 @@ use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, Rasterizer, RenderOpt
 use crate::{MappingConfig, Observation, densify, transform_cloud};
 
 /// A keyframe: the frame, its static pixels and its pose (`world_from_camera`).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Keyframe {
     /// `world_from_camera`.
     pub pose: Pose,
@@ -30,7 +30,7 @@ impl Keyframe {
 }
 
 /// One local map (§V-A).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct LocalMap {
     /// Map index, written to the Gaussians' `local_map_ids`.
     pub id: u32,

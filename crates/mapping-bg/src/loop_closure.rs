@@ -105,7 +105,7 @@ pub fn local_map_fit(
 }
 
 /// A detected and verified loop.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LoopClosure {
     /// Index of the older map the newest one was aligned to.
     pub reference: usize,

@@ -28,7 +28,7 @@ impl Default for InstanceTrackerConfig {
 }
 
 /// A tracked instance.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Track {
     /// Stable id, unique over the tracker's life.
     pub id: u32,
@@ -54,7 +54,7 @@ pub struct TrackEvents {
 }
 
 /// Stable ids over a sequence.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct InstanceTracker {
     cfg: InstanceTrackerConfig,
     tracks: Vec<Track>,

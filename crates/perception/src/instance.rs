@@ -7,7 +7,9 @@ use crate::{Error, Result};
 
 /// What an instance is, for the mapping stage that takes it over (§IV): non-rigid humans on a
 /// body model, rigid items moved by rigid transforms.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Class {
     /// A person (non-rigid, SMPL-attached Gaussians).

@@ -52,8 +52,16 @@ struct RunArgs {
     #[arg(long, default_value = "out/run")]
     out: PathBuf,
     /// Replace the earlier run in --out.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Continue the interrupted or failed run in --out from its checkpoint, with its own
+    /// config.toml (give the same SEQ_DIR, --stride and --max-frames).
+    #[arg(long, conflicts_with_all = ["config", "resolution", "backend"])]
+    resume: bool,
+    /// Save the whole run state to OUT/checkpoint.bin every this many keyframes and on an
+    /// interrupt, for --resume (0: never).
+    #[arg(long, default_value_t = 10, value_name = "KEYFRAMES")]
+    checkpoint_every: usize,
     /// TOML file overriding the default configuration.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -91,6 +99,11 @@ struct RunArgs {
 const DEMO_FRAMES: usize = 90;
 
 fn config(a: &RunArgs) -> anyhow::Result<PipelineConfig> {
+    if a.resume {
+        let own = a.out.join("config.toml");
+        return PipelineConfig::from_toml_file(&own)
+            .with_context(|| format!("--resume reads the run's configuration, {}", own.display()));
+    }
     let mut config = match &a.config {
         Some(f) => PipelineConfig::from_toml_file(f)?,
         None => PipelineConfig::default(),
@@ -124,7 +137,7 @@ fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let run = run.map_err(|e| {
         if a.out.join("summary.json").is_file() {
             e.context(format!(
-                "the run failed; {} holds its results up to the failure (summary.json status \"failed\")",
+                "the run failed; {} holds its results up to the failure (summary.json status \"failed\"; --resume continues from its last checkpoint)",
                 a.out.display()
             ))
         } else {
@@ -134,7 +147,7 @@ fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     print_summary(a, &run);
     if run.summary.status == RunStatus::Interrupted {
         eprintln!(
-            "pgslam: interrupted after {} of {} frames; the results so far are in {} (status \"interrupted\")",
+            "pgslam: interrupted after {} of {} frames; the results so far are in {} (status \"interrupted\"; --resume continues)",
             run.summary.frames_done,
             run.summary.frames_total,
             a.out.display()
@@ -171,9 +184,13 @@ fn run_source<S: FrameSource>(
         save_masks: a.save_masks.then(|| a.out.join("masks")),
         results: Some(a.out.clone()),
         on_bad_frame: a.on_bad_frame,
+        checkpoint_every: a.checkpoint_every,
+        resume: a.resume,
     };
-    pgslam::prepare_out_dir(&a.out, a.force)?;
-    pgslam::write_config(&a.out, &config)?;
+    if !a.resume {
+        pgslam::prepare_out_dir(&a.out, a.force)?;
+        pgslam::write_config(&a.out, &config)?;
+    }
     let mut pipeline = Pipeline::new(config).context("opening the rendering backend")?;
     if let Some(dir) = &a.masks {
         let masks = PrecomputedMasks::open(dir)

@@ -122,6 +122,21 @@ fn an_interrupted_run_finishes_its_frame_writes_everything_and_exits_130() {
         .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
         .collect();
     assert!(tmp.is_empty(), "temporary files left: {tmp:?}");
+    // --resume takes the run up again from the checkpoint the interrupt wrote.
+    let o = Command::new(PGSLAM)
+        .arg("run")
+        .arg(&seq)
+        .arg("--out")
+        .arg(&out)
+        .arg("--resume")
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(&out);
+    assert_eq!(s["status"], "complete");
+    assert_eq!(s["frames_done"], 400);
+    assert_eq!(pose_lines(&out).len(), 400);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

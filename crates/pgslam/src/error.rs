@@ -5,6 +5,14 @@ use std::path::PathBuf;
 /// Errors of a pipeline run.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// A checkpoint cannot be read, or does not belong to the run being resumed.
+    #[error("checkpoint {}: {reason}", path.display())]
+    Checkpoint {
+        /// The checkpoint file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// Rendering failed (invalid intrinsics, a backend error).
     #[error(transparent)]
     Render(#[from] splat_core::Error),

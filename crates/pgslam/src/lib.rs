@@ -21,6 +21,7 @@
 //! ```
 
 mod backend;
+mod checkpoint;
 mod config;
 mod config_check;
 mod error;

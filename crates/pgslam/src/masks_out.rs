@@ -44,6 +44,16 @@ impl MaskWriter {
         })
     }
 
+    /// The classes of the instances written so far (for a checkpoint).
+    pub(crate) fn classes(&self) -> &BTreeMap<u16, Class> {
+        &self.classes
+    }
+
+    /// Goes on from a checkpoint's classes.
+    pub(crate) fn resume(&mut self, classes: BTreeMap<u16, Class>) {
+        self.classes = classes;
+    }
+
     /// Writes `dir/<timestamp>.png`; nothing when no source produced a mask.
     pub(crate) fn write<'a>(
         &mut self,

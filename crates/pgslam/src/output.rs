@@ -14,12 +14,13 @@ use crate::{Error, Pipeline, PipelineConfig, Result, Run, RunSummary};
 
 /// What a run writes into its folder (files and the `--save-masks` folder); `NAME.tmp` of
 /// each may be left by a run that was killed.
-const RUN_ENTRIES: [&str; 5] = [
+const RUN_ENTRIES: [&str; 6] = [
     "config.toml",
     "summary.json",
     "trajectory.txt",
     "map.ply",
     "masks",
+    crate::checkpoint::FILE,
 ];
 
 fn is_run_entry(name: &str) -> bool {
@@ -35,7 +36,7 @@ fn io_error(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
 }
 
 /// Writes `path` through `NAME.tmp` and a rename.
-fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
@@ -50,13 +51,14 @@ pub(crate) struct RunFolder {
 }
 
 impl RunFolder {
-    /// Creates `dir` and a `trajectory.txt` holding only its header.
-    pub(crate) fn start(dir: &Path) -> Result<Self> {
+    /// Creates `dir` and a `trajectory.txt` holding `so_far` (empty for a new run; a resumed
+    /// run's poses at its checkpoint).
+    pub(crate) fn start(dir: &Path, so_far: &datasets::Trajectory) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(io_error(dir))?;
         let path = dir.join("trajectory.txt");
         let mut trajectory = std::fs::File::create(&path).map_err(io_error(&path))?;
         trajectory
-            .write_all(datasets::TUM_HEADER.as_bytes())
+            .write_all(so_far.to_tum().as_bytes())
             .map_err(io_error(&path))?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -147,7 +149,7 @@ pub fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
     }
     if !force {
         return Err(refuse(
-            "holds an earlier run; pass --force to replace it, or choose another --out".into(),
+            "holds an earlier run; pass --force to replace it, --resume to continue it, or choose another --out".into(),
         ));
     }
     for n in &names {

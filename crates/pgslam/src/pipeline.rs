@@ -69,6 +69,23 @@ enum MappingStep {
     Recover,
 }
 
+/// What a checkpoint saves of a [`Pipeline`]: all but the configuration, the rasterizer and the
+/// networks, which hold no state of the run.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+pub(crate) struct PipelineState {
+    tracker: CameraTracker,
+    background: BackgroundMap,
+    timestamps: Vec<f64>,
+    poses: Vec<Pose>,
+    dynamic: Option<Mask>,
+    people: Option<Mask>,
+    instances: InstanceTracker,
+    since_keyframe: usize,
+    failures_in_a_row: usize,
+    gap: usize,
+    times: StageTimes,
+}
+
 /// PG-SLAM's pipeline (static background part).
 pub struct Pipeline {
     config: PipelineConfig,
@@ -537,6 +554,41 @@ impl Pipeline {
             static_mean_db: mean(&stat),
             keyframes: all.len(),
         }))
+    }
+
+    /// Its state, for a checkpoint.
+    pub(crate) fn state(&self) -> PipelineState {
+        PipelineState {
+            tracker: self.tracker.clone(),
+            background: self.background.clone(),
+            timestamps: self.trajectory.timestamps.clone(),
+            poses: self.trajectory.poses.clone(),
+            dynamic: self.dynamic.clone(),
+            people: self.people.clone(),
+            instances: self.instances.clone(),
+            since_keyframe: self.since_keyframe,
+            failures_in_a_row: self.failures_in_a_row,
+            gap: self.gap,
+            times: self.times,
+        }
+    }
+
+    /// Takes up a checkpoint's state: the next frame is processed as if the run had never
+    /// stopped.
+    pub(crate) fn restore(&mut self, s: PipelineState) {
+        self.tracker = s.tracker;
+        self.background = s.background;
+        self.trajectory = Trajectory {
+            timestamps: s.timestamps,
+            poses: s.poses,
+        };
+        self.dynamic = s.dynamic;
+        self.people = s.people;
+        self.instances = s.instances;
+        self.since_keyframe = s.since_keyframe;
+        self.failures_in_a_row = s.failures_in_a_row;
+        self.gap = s.gap;
+        self.times = s.times;
     }
 
     /// The configuration the pipeline runs with.

@@ -8,6 +8,7 @@ use std::time::Instant;
 use datasets::FrameSource;
 use eval::AteOptions;
 
+use crate::checkpoint::Checkpoint;
 use crate::masks_out::MaskWriter;
 use crate::output::RunFolder;
 use crate::pipeline::KeyframePsnr;
@@ -31,6 +32,14 @@ pub struct RunOptions {
     pub results: Option<PathBuf>,
     /// What to do with a frame the source cannot load.
     pub on_bad_frame: BadFramePolicy,
+    /// With [`Self::results`]: save the whole run state to `checkpoint.bin` in the run folder
+    /// every this many keyframes, and when the run is interrupted (0: never).
+    pub checkpoint_every: usize,
+    /// Continue the run whose folder [`Self::results`] names from its checkpoint, instead of
+    /// starting over. The pipeline must have the run's configuration, and the selection
+    /// (stride, `max_frames`) must be the run's; on the CPU backend the trajectory then equals
+    /// that of an uninterrupted run.
+    pub resume: bool,
 }
 
 impl Default for RunOptions {
@@ -41,6 +50,8 @@ impl Default for RunOptions {
             save_masks: None,
             results: None,
             on_bad_frame: BadFramePolicy::Skip,
+            checkpoint_every: 10,
+            resume: false,
         }
     }
 }
@@ -282,7 +293,17 @@ pub fn run<S: FrameSource>(
         .map(MaskWriter::create)
         .transpose()?;
     let mut tally = Tally::new(source.name(), pipeline.backend_name(), indices.len());
-    let mut folder = opts.results.as_deref().map(RunFolder::start).transpose()?;
+    if opts.resume {
+        let dir = opts.results.as_deref().ok_or_else(|| {
+            Error::Invalid("resuming needs the run folder (RunOptions::results)".into())
+        })?;
+        tally = resume(&mut pipeline, source, opts, dir, masks.as_mut())?;
+    }
+    let mut folder = opts
+        .results
+        .as_deref()
+        .map(|d| RunFolder::start(d, pipeline.trajectory()))
+        .transpose()?;
     if let Some(f) = &mut folder {
         f.write_summary(&tally.summary(&pipeline, RunStatus::Running))?;
     }
@@ -333,7 +354,8 @@ fn frame_loop<S: FrameSource>(
     out: &mut Writers<'_>,
     on_frame: &mut dyn FnMut(&FrameProgress<'_>) -> ControlFlow<()>,
 ) -> Result<RunStatus> {
-    for (n, &i) in indices.iter().enumerate() {
+    let mut keyframes = 0;
+    for (n, &i) in indices.iter().enumerate().skip(tally.handled) {
         let t = Instant::now();
         let loaded = source.frame(i).map_err(|e| Error::Frame {
             source_name: source.name(),
@@ -346,6 +368,7 @@ fn frame_loop<S: FrameSource>(
                 let timestamp_s = frame.timestamp_s;
                 let report = pipeline.process(frame)?;
                 tally.record(i, &report);
+                keyframes += usize::from(report.keyframe);
                 if let (Some(f), Some(pose)) = (out.folder.as_deref_mut(), &report.pose) {
                     f.append_pose(timestamp_s, pose)?;
                 }
@@ -370,18 +393,93 @@ fn frame_loop<S: FrameSource>(
         let flow = on_frame(&FrameProgress {
             processed: n + 1,
             total: indices.len(),
-            fps: (n + 1) as f64 / tally.start.elapsed().as_secs_f64(),
+            fps: tally.fps(),
             index: i,
             outcome,
         });
-        if let Some(f) = out.folder.as_deref_mut() {
+        tally.handled = n + 1;
+        if let (Some(f), Some(dir)) = (out.folder.as_deref_mut(), opts.results.as_deref()) {
             f.write_summary(&tally.summary(pipeline, RunStatus::Running))?;
+            let due = opts.checkpoint_every > 0 && keyframes >= opts.checkpoint_every;
+            if due || (flow.is_break() && opts.checkpoint_every > 0) {
+                keyframes = 0;
+                checkpoint(pipeline, opts, tally, out.masks.as_deref()).save(dir)?;
+            }
         }
         if flow.is_break() {
             return Ok(RunStatus::Interrupted);
         }
     }
     Ok(RunStatus::Complete)
+}
+
+/// The run as it stands after `tally.handled` frames.
+fn checkpoint(
+    pipeline: &Pipeline,
+    opts: &RunOptions,
+    tally: &Tally,
+    masks: Option<&MaskWriter>,
+) -> Checkpoint {
+    Checkpoint {
+        sequence: tally.sequence.clone(),
+        config: *pipeline.config(),
+        stride: opts.stride,
+        max_frames: opts.max_frames,
+        handled: tally.handled,
+        // The loop's time so far, which the resumed session adds its own to.
+        tally: Tally {
+            earlier_s: tally.wall_s(),
+            ..tally.clone()
+        },
+        pipeline: pipeline.state(),
+        mask_classes: masks.map(|m| m.classes().clone()),
+    }
+}
+
+/// Takes up the checkpoint in `dir`: the pipeline's state, the tallies and the masks'
+/// classes, after checking that it belongs to this run.
+fn resume<S: FrameSource>(
+    pipeline: &mut Pipeline,
+    source: &S,
+    opts: &RunOptions,
+    dir: &std::path::Path,
+    masks: Option<&mut MaskWriter>,
+) -> Result<Tally> {
+    let ck = Checkpoint::load(dir)?;
+    let mismatch = |what: String| Error::Checkpoint {
+        path: dir.join(crate::checkpoint::FILE),
+        reason: format!("belongs to another run: {what}"),
+    };
+    if ck.sequence != source.name() {
+        return Err(mismatch(format!(
+            "it is of sequence {}, not {}",
+            ck.sequence,
+            source.name()
+        )));
+    }
+    if ck.config != *pipeline.config() {
+        return Err(mismatch(
+            "its configuration differs (resume with the run's own config.toml)".into(),
+        ));
+    }
+    if (ck.stride, ck.max_frames) != (opts.stride, opts.max_frames) {
+        return Err(mismatch(format!(
+            "it was made with stride {} and max frames {:?}",
+            ck.stride, ck.max_frames
+        )));
+    }
+    if ck.mask_classes.is_some() != masks.is_some() {
+        return Err(mismatch(
+            "saving masks (--save-masks) must be as in the run".into(),
+        ));
+    }
+    pipeline.restore(ck.pipeline);
+    if let (Some(m), Some(classes)) = (masks, ck.mask_classes) {
+        m.resume(classes);
+    }
+    let mut tally = ck.tally;
+    tally.start = Instant::now();
+    Ok(tally)
 }
 
 /// The final summary: ATE and keyframe PSNR added to the tally. A complete run must be
@@ -417,12 +515,18 @@ fn finish<S: FrameSource>(
     Ok(summary)
 }
 
-/// Running totals of the frame loop.
-struct Tally {
+/// Running totals of the frame loop (saved in checkpoints).
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+pub(crate) struct Tally {
     sequence: String,
-    backend: &'static str,
+    backend: String,
     total: usize,
+    /// Selected frames handled so far (processed or skipped).
+    handled: usize,
+    /// When this session of the run began; earlier sessions' time is in `earlier_s`.
+    #[serde(skip, default = "Instant::now")]
     start: Instant,
+    earlier_s: f64,
     io_ms: f64,
     done: usize,
     failures: usize,
@@ -436,9 +540,11 @@ impl Tally {
     fn new(sequence: String, backend: &'static str, total: usize) -> Self {
         Self {
             sequence,
-            backend,
+            backend: backend.into(),
             total,
+            handled: 0,
             start: Instant::now(),
+            earlier_s: 0.0,
             io_ms: 0.0,
             done: 0,
             failures: 0,
@@ -460,14 +566,23 @@ impl Tally {
         self.ghosts += report.ghosts_removed;
     }
 
+    /// Wall-clock time of the frame loop over all sessions of the run, seconds.
+    fn wall_s(&self) -> f64 {
+        self.earlier_s + self.start.elapsed().as_secs_f64()
+    }
+
+    fn fps(&self) -> f64 {
+        self.handled as f64 / self.wall_s().max(1e-9)
+    }
+
     /// The summary so far, without the figures that need the finished run (ATE, PSNR).
     fn summary(&self, pipeline: &Pipeline, status: RunStatus) -> RunSummary {
-        let wall_s = self.start.elapsed().as_secs_f64();
+        let wall_s = self.wall_s();
         RunSummary {
             status,
             error: None,
             sequence: self.sequence.clone(),
-            backend: self.backend.into(),
+            backend: self.backend.clone(),
             frames_total: self.total,
             frames_done: self.done,
             skipped_frames: self.skipped.clone(),

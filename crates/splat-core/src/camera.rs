@@ -10,6 +10,7 @@ use crate::{Error, Pose, Result};
 
 /// Pinhole intrinsics of an undistorted image of `width × height` pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Intrinsics {
     /// Focal length along x, pixels.
     pub fx: f32,

@@ -18,6 +18,7 @@ pub const NO_TAG: u32 = u32::MAX;
 /// quaternion. All arrays must have the same length ([`GaussianCloud::validate`] checks it at
 /// the renderer's boundary).
 #[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GaussianCloud {
     /// Centres μ in the world frame, metres.
     pub means: Vec<Vec3>,

@@ -4,6 +4,7 @@ use crate::{Error, Intrinsics, Result};
 
 /// A row-major image of `width × height` pixels of type `T`.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Image<T> {
     width: u32,
     height: u32,
@@ -157,6 +158,7 @@ impl PixelRect {
 
 /// One timestamped, registered RGB-D observation.
 #[derive(Clone, Debug)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Frame {
     /// Capture time in seconds (the dataset's clock).
     pub timestamp_s: f64,

@@ -7,6 +7,7 @@ use crate::{GaussianCloud, Gradients};
 
 /// Adam's moment decay rates and ε.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AdamConfig {
     /// First-moment decay.
     pub beta1: f32,
@@ -80,6 +81,7 @@ impl Components for Quat {
 
 /// Adam moments of one parameter array.
 #[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AdamState {
     m: Vec<f32>,
     v: Vec<f32>,
@@ -211,6 +213,7 @@ impl GroupRates {
 
 /// Adam over a [`GaussianCloud`], one [`AdamState`] per group.
 #[derive(Clone, Debug, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GaussianAdam {
     /// Moment decay and ε.
     pub config: AdamConfig,

@@ -50,6 +50,7 @@ impl Twist {
 ///
 /// Name variables after what they map, e.g. `camera_from_world`, `world_from_camera`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Pose {
     /// Unit quaternion (glam's x, y, z, w order).
     pub rotation: DQuat,

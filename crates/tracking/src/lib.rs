@@ -78,7 +78,7 @@ pub struct TrackResult {
 }
 
 /// Constant-velocity pose prediction (as ORB-SLAM2) and stage-1 localisation.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct CameraTracker {
     /// Configuration.
     pub config: TrackingConfig,
