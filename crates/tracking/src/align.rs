@@ -32,7 +32,7 @@ pub struct NormalEquations {
 }
 
 impl NormalEquations {
-    fn add(&mut self, j: &[f64; 6], r: f64, w: f64) {
+    pub(crate) fn add(&mut self, j: &[f64; 6], r: f64, w: f64) {
         self.inliers += usize::from(r.abs() <= HUBER_K);
         for a in 0..6 {
             self.g[a] += w * j[a] * r;
@@ -96,10 +96,10 @@ impl Default for PhotometricDepthTerm {
 }
 
 /// Huber threshold on noise-normalised residuals (95 % efficiency for Gaussian noise).
-const HUBER_K: f64 = 1.345;
+pub(crate) const HUBER_K: f64 = 1.345;
 
 /// Huber weight for residual r with threshold k.
-fn huber(r: f64, k: f64) -> (f64, f64) {
+pub(crate) fn huber(r: f64, k: f64) -> (f64, f64) {
     let a = r.abs();
     if a <= k {
         (1.0, 0.5 * r * r)

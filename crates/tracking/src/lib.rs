@@ -19,6 +19,7 @@
 
 mod adam_pose;
 mod align;
+mod flow_term;
 pub mod pyramid;
 
 use splat_core::loss::AppearanceWeights;
@@ -28,6 +29,7 @@ pub use adam_pose::{AdamPoseConfig, adam_localize};
 pub use align::{
     Alignment, LevelPair, NormalEquations, PhotometricDepthTerm, ResidualTerm, SolverConfig, align,
 };
+pub use flow_term::{FlowTerm, PreviousView};
 
 /// Tracking options (TOML section `[tracking]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]

@@ -1,0 +1,389 @@
+//! The optical-flow geometric constraint of the static background (eq. 15–16).
+//!
+//! A pixel `p` of frame `t` is explained by the Gaussians the renderer blended there (the
+//! top-K `Contributors`, weights `α_k T_k`). Moving the camera to the pose sought for frame
+//! `t + 1` moves their projected centres `q_k`; blended with the same weights, that motion is
+//! the *projected* flow f̃, which should equal the *observed* flow `f` of `p` (DIS or RAFT).
+//!
+//! Eq. 15 blends `q_k(T_{t+1}) − p`. The centres of a pixel's Gaussians do not project exactly
+//! onto `p`, so that form is not zero when the camera does not move; here the weights are
+//! normalised and each centre's own displacement `q_k(T_{t+1}) − q_k(T_t)` is blended, which
+//! is zero at rest and equals eq. 15 where the centres project onto `p`.
+//!
+//! The residual `(f̃ − f) / σ` per component enters the same Gauss–Newton normal equations as
+//! the photometric/depth term ([`crate::ResidualTerm`]), with the same Huber kernel.
+
+use glam::{DVec2, DVec3};
+use splat_core::{Contributors, GaussianCloud, Intrinsics, Pose};
+
+use crate::align::{HUBER_K, LevelPair, NormalEquations, ResidualTerm, huber};
+
+/// One pixel's constraint: its Gaussians (centres in the model camera frame, normalised
+/// weights), where their blend projected in frame `t`, and the observed flow.
+#[derive(Clone, Debug, PartialEq)]
+struct Sample {
+    pixel: [u32; 2],
+    centres: Vec<(DVec3, f64)>,
+    base: DVec2,
+    observed: DVec2,
+}
+
+/// The flow constraint of one frame pair, as a residual term of the stage-1 alignment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlowTerm {
+    samples: Vec<Sample>,
+    intrinsics: Intrinsics,
+    /// Weight of the flow residuals against λ_P/λ_D's.
+    pub weight: f64,
+    /// Noise scale σ of the observed flow, pixels.
+    pub sigma_px: f64,
+}
+
+/// What [`FlowTerm::new`] needs of frame `t`.
+pub struct PreviousView<'a> {
+    /// The background cloud the contributors index.
+    pub cloud: &'a GaussianCloud,
+    /// Top-K contributors of the render of frame `t` at its pose (full image).
+    pub contributors: &'a Contributors,
+    /// `world_from_camera` of frame `t`.
+    pub pose: Pose,
+    /// Intrinsics of frames `t` and `t + 1` (the same camera).
+    pub intrinsics: Intrinsics,
+}
+
+impl FlowTerm {
+    /// The constraint for the pixels of frame `t` (every `stride`-th in x and y) where
+    /// `observed(x, y)` gives a flow (`None`: unreliable, dynamic or occluded) and the render
+    /// has contributors. `model` is the camera at which stage 1 renders frame `t + 1`'s model
+    /// view (the predicted pose), the reference of the relative motion it solves for.
+    pub fn new(
+        previous: &PreviousView<'_>,
+        model: Pose,
+        observed: impl Fn(u32, u32) -> Option<[f32; 2]>,
+        stride: u32,
+        weight: f64,
+        sigma_px: f64,
+    ) -> Self {
+        let k = previous.intrinsics;
+        let prev_from_world = previous.pose.inverse();
+        let model_from_world = model.inverse();
+        let mut samples = Vec::new();
+        for y in (0..k.height).step_by(stride.max(1) as usize) {
+            for x in (0..k.width).step_by(stride.max(1) as usize) {
+                let Some(f) = observed(x, y) else { continue };
+                let weights: Vec<(u32, f32)> = previous.contributors.pixel(x, y).collect();
+                let total: f64 = weights.iter().map(|&(_, w)| f64::from(w)).sum();
+                if !(total > 1e-3) {
+                    continue;
+                }
+                let mut base = DVec2::ZERO;
+                let mut centres = Vec::with_capacity(weights.len());
+                for &(id, w) in &weights {
+                    let mu = previous.cloud.means[id as usize].as_dvec3();
+                    let w = f64::from(w) / total;
+                    let c_prev = prev_from_world.transform_point(mu);
+                    if c_prev.z <= 1e-3 {
+                        continue;
+                    }
+                    base += w * project(&k, c_prev);
+                    centres.push((model_from_world.transform_point(mu), w));
+                }
+                samples.push(Sample {
+                    pixel: [x, y],
+                    centres,
+                    base,
+                    observed: DVec2::new(f64::from(f[0]), f64::from(f[1])),
+                });
+            }
+        }
+        Self {
+            samples,
+            intrinsics: k,
+            weight,
+            sigma_px,
+        }
+    }
+
+    /// Pixels constrained.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether no pixel is constrained.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The projected flow f̃ of every constrained pixel when frame `t + 1`'s camera is the model
+    /// camera moved by `model_from_obs` (eq. 15).
+    pub fn projected_flow(&self, model_from_obs: &Pose) -> Vec<DVec2> {
+        let obs_from_model = model_from_obs.inverse();
+        self.samples
+            .iter()
+            .map(|s| {
+                let q: DVec2 = s
+                    .centres
+                    .iter()
+                    .map(|&(c, w)| w * project(&self.intrinsics, obs_from_model.transform_point(c)))
+                    .sum();
+                q - s.base
+            })
+            .collect()
+    }
+}
+
+fn project(k: &Intrinsics, c: DVec3) -> DVec2 {
+    DVec2::new(
+        f64::from(k.fx) * c.x / c.z + f64::from(k.cx),
+        f64::from(k.fy) * c.y / c.z + f64::from(k.cy),
+    )
+}
+
+impl ResidualTerm for FlowTerm {
+    fn linearize(&self, _data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations {
+        let obs_from_model = model_from_obs.inverse();
+        let rt = obs_from_model.rotation_matrix();
+        let (fx, fy) = (f64::from(self.intrinsics.fx), f64::from(self.intrinsics.fy));
+        let mut eq = NormalEquations::default();
+        for s in &self.samples {
+            let (mut q, mut ju, mut jv) = (DVec2::ZERO, [0.0; 6], [0.0; 6]);
+            let mut visible = true;
+            for &(c, w) in &s.centres {
+                let p = obs_from_model.transform_point(c);
+                if p.z <= 1e-3 {
+                    visible = false;
+                    break;
+                }
+                q += w * project(&self.intrinsics, p);
+                // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c ≈ M⁻¹ (c − δ_ρ − δ_φ × c),
+                // so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
+                let iz = 1.0 / p.z;
+                let du = DVec3::new(fx * iz, 0.0, -fx * p.x * iz * iz);
+                let dv = DVec3::new(0.0, fy * iz, -fy * p.y * iz * iz);
+                for (row, grad) in [(&mut ju, du), (&mut jv, dv)] {
+                    // grad·Rᵀ = (R grad)ᵀ; grad·Rᵀ[c]× v = (R grad)·(c × v) = ((R grad) × c)·v.
+                    let g = rt.transpose() * grad;
+                    let rot = g.cross(c);
+                    let d = [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z];
+                    for (a, b) in row.iter_mut().zip(d) {
+                        *a += w * b;
+                    }
+                }
+            }
+            if !visible {
+                continue;
+            }
+            let r = (q - s.base - s.observed) / self.sigma_px;
+            for (j, r) in [(ju, r.x), (jv, r.y)] {
+                let j = j.map(|v| v / self.sigma_px);
+                let (w, cost) = huber(r, HUBER_K);
+                eq.add(&j, r, self.weight * w);
+                eq.cost += self.weight * cost;
+            }
+        }
+        eq
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pyramid;
+    use glam::{Quat, Vec3};
+    use splat_core::{
+        Camera, CpuRasterizer, GaussianInit, Image, Rasterizer, RenderOptions, Twist,
+    };
+
+    /// A textured, dented wall of small Gaussians 2 m in front of the camera at the origin.
+    fn scene() -> GaussianCloud {
+        let mut cloud = GaussianCloud::new();
+        for i in 0..60 {
+            for j in 0..45 {
+                let (x, y) = (-1.5 + 0.05 * i as f32, -1.1 + 0.05 * j as f32);
+                cloud.push(GaussianInit {
+                    mean: Vec3::new(x, y, 2.0 + 0.3 * (x * 2.0).sin() * (y * 1.5).cos()),
+                    scale: Vec3::splat(0.02),
+                    rotation: Quat::IDENTITY,
+                    opacity: 0.95,
+                    color: Vec3::new(0.5 + 0.4 * (i % 3) as f32 / 2.0, 0.5, 0.5),
+                });
+            }
+        }
+        cloud
+    }
+
+    fn intrinsics() -> Intrinsics {
+        Intrinsics::try_new(80.0, 80.0, 39.5, 29.5, 80, 60).unwrap()
+    }
+
+    fn contributors(cloud: &GaussianCloud, pose: Pose) -> Contributors {
+        let opts = RenderOptions {
+            top_k: 8,
+            ..RenderOptions::default()
+        };
+        CpuRasterizer
+            .render(cloud, &Camera::from_world_pose(intrinsics(), pose), &opts)
+            .unwrap()
+            .contributors
+            .unwrap()
+    }
+
+    /// The flow a rigid camera motion gives the blend of each pixel's Gaussians, computed
+    /// directly: the blended centre's depth back-projected, moved and projected.
+    fn motion() -> Pose {
+        Pose::exp(Twist {
+            rho: glam::DVec3::new(0.03, -0.02, 0.04),
+            phi: glam::DVec3::new(0.01, 0.02, -0.015),
+        })
+    }
+
+    #[test]
+    fn projected_flow_is_the_analytic_flow_of_a_rigid_motion() {
+        let cloud = scene();
+        let prev = Pose::IDENTITY;
+        let next = motion();
+        let c = contributors(&cloud, prev);
+        let view = PreviousView {
+            cloud: &cloud,
+            contributors: &c,
+            pose: prev,
+            intrinsics: intrinsics(),
+        };
+        // Model camera at the true pose: the relative motion is the identity.
+        let term = FlowTerm::new(&view, next, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
+        assert!(term.len() > 3000, "{} pixels", term.len());
+        let flow = term.projected_flow(&Pose::IDENTITY);
+        // Analytic: the surface point each pixel sees (rendered depth), moved rigidly.
+        let k = intrinsics();
+        let depth = CpuRasterizer
+            .render(
+                &cloud,
+                &Camera::from_world_pose(k, prev),
+                &RenderOptions::default(),
+            )
+            .unwrap()
+            .normalized_depth(0.5);
+        let next_from_prev = next.inverse() * prev;
+        let mut errors = Vec::new();
+        for (s, f) in term.samples.iter().zip(&flow) {
+            let [x, y] = s.pixel;
+            let d = *depth.get(x, y);
+            if d <= 0.0 {
+                continue;
+            }
+            let p = glam::Vec2::new(x as f32, y as f32);
+            let point = next_from_prev.transform_point(k.unproject(p, d).as_dvec3());
+            let expected = project(&k, point) - p.as_dvec2();
+            assert!(expected.length() > 1.0, "the motion moves every pixel");
+            errors.push((expected - *f).length());
+        }
+        errors.sort_by(f64::total_cmp);
+        let median = errors[errors.len() / 2];
+        let p95 = errors[errors.len() * 95 / 100];
+        // The blended centres lie around the surface point, not on it: a fraction of a pixel.
+        assert!(
+            median < 0.05 && p95 < 0.3,
+            "median {median} px, 95th {p95} px"
+        );
+        // And at rest the projected flow vanishes.
+        let still = FlowTerm::new(&view, prev, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
+        let rest = still.projected_flow(&Pose::IDENTITY);
+        assert!(rest.iter().all(|f| f.length() < 1e-9));
+    }
+
+    fn dummy_level() -> Vec<pyramid::Level> {
+        pyramid::build(
+            Image::new(8, 6, 0.0),
+            Image::new(8, 6, 0.0),
+            Intrinsics::try_new(8.0, 8.0, 3.5, 2.5, 8, 6).unwrap(),
+            1,
+        )
+    }
+
+    #[test]
+    fn the_gradient_matches_finite_differences() {
+        let cloud = scene();
+        let c = contributors(&cloud, Pose::IDENTITY);
+        let view = PreviousView {
+            cloud: &cloud,
+            contributors: &c,
+            pose: Pose::IDENTITY,
+            intrinsics: intrinsics(),
+        };
+        // Observed flow a little off the projected one, so every residual stays inside the
+        // Huber threshold (cost ½ Σ w r², gradient Jᵀ W r).
+        let term = FlowTerm::new(
+            &view,
+            Pose::IDENTITY,
+            |x, y| Some([0.3 + 0.001 * x as f32, -0.2 + 0.001 * y as f32]),
+            2,
+            1.0,
+            2.0,
+        );
+        let level = dummy_level();
+        let pair = LevelPair {
+            observed: &level[0],
+            model: &level[0],
+        };
+        let at = Pose::exp(Twist {
+            rho: glam::DVec3::new(0.002, 0.001, -0.001),
+            phi: glam::DVec3::new(-0.001, 0.0005, 0.001),
+        });
+        let eq = term.linearize(&pair, &at);
+        assert_eq!(eq.inliers, eq.count, "all residuals quadratic");
+        let h = 1e-6;
+        for a in 0..6 {
+            let mut d = [0.0; 6];
+            d[a] = h;
+            let plus = term
+                .linearize(&pair, &at.perturbed(Twist::from_array(d)))
+                .cost;
+            d[a] = -h;
+            let minus = term
+                .linearize(&pair, &at.perturbed(Twist::from_array(d)))
+                .cost;
+            let numeric = (plus - minus) / (2.0 * h);
+            let rel = (numeric - eq.g[a]).abs() / eq.g[a].abs().max(1e-3);
+            assert!(
+                rel < 1e-4,
+                "component {a}: analytic {} numeric {numeric}",
+                eq.g[a]
+            );
+        }
+    }
+
+    #[test]
+    fn flow_alone_recovers_the_camera_motion() {
+        let cloud = scene();
+        let c = contributors(&cloud, Pose::IDENTITY);
+        let view = PreviousView {
+            cloud: &cloud,
+            contributors: &c,
+            pose: Pose::IDENTITY,
+            intrinsics: intrinsics(),
+        };
+        let truth = motion();
+        // The observed flow: the exact projected flow at the true pose.
+        let exact = FlowTerm::new(&view, truth, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
+        let flows: std::collections::HashMap<[u32; 2], DVec2> = exact
+            .samples
+            .iter()
+            .map(|s| s.pixel)
+            .zip(exact.projected_flow(&Pose::IDENTITY))
+            .collect();
+        // Stage 1 predicts no motion: the model camera is frame t's.
+        let term = FlowTerm::new(
+            &view,
+            Pose::IDENTITY,
+            |x, y| flows.get(&[x, y]).map(|f| [f.x as f32, f.y as f32]),
+            1,
+            1.0,
+            1.0,
+        );
+        let level = dummy_level();
+        let a = crate::align(&level, &level, &[&term], &crate::SolverConfig::default());
+        let err = (a.model_from_obs.translation - truth.translation).length();
+        let angle = (a.model_from_obs.inverse() * truth).angle_rad();
+        assert!(err < 1e-4 && angle < 1e-4, "off by {err} m, {angle} rad");
+    }
+}
