@@ -228,8 +228,23 @@ mod tests {
             .unwrap()
     }
 
-    /// The flow a rigid camera motion gives the blend of each pixel's Gaussians, computed
-    /// directly: the blended centre's depth back-projected, moved and projected.
+    /// The scene and its contributors seen from the origin.
+    fn at_rest() -> (GaussianCloud, Contributors) {
+        let cloud = scene();
+        let c = contributors(&cloud, Pose::IDENTITY);
+        (cloud, c)
+    }
+
+    fn view<'a>(cloud: &'a GaussianCloud, c: &'a Contributors, pose: Pose) -> PreviousView<'a> {
+        PreviousView {
+            cloud,
+            contributors: c,
+            pose,
+            intrinsics: intrinsics(),
+        }
+    }
+
+    /// A small rigid camera motion (a few pixels of flow).
     fn motion() -> Pose {
         Pose::exp(Twist {
             rho: glam::DVec3::new(0.03, -0.02, 0.04),
@@ -239,16 +254,9 @@ mod tests {
 
     #[test]
     fn projected_flow_is_the_analytic_flow_of_a_rigid_motion() {
-        let cloud = scene();
-        let prev = Pose::IDENTITY;
-        let next = motion();
-        let c = contributors(&cloud, prev);
-        let view = PreviousView {
-            cloud: &cloud,
-            contributors: &c,
-            pose: prev,
-            intrinsics: intrinsics(),
-        };
+        let (cloud, c) = at_rest();
+        let (prev, next) = (Pose::IDENTITY, motion());
+        let view = view(&cloud, &c, prev);
         // Model camera at the true pose: the relative motion is the identity.
         let term = FlowTerm::new(&view, next, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
         assert!(term.len() > 3000, "{} pixels", term.len());
@@ -302,14 +310,8 @@ mod tests {
 
     #[test]
     fn the_gradient_matches_finite_differences() {
-        let cloud = scene();
-        let c = contributors(&cloud, Pose::IDENTITY);
-        let view = PreviousView {
-            cloud: &cloud,
-            contributors: &c,
-            pose: Pose::IDENTITY,
-            intrinsics: intrinsics(),
-        };
+        let (cloud, c) = at_rest();
+        let view = view(&cloud, &c, Pose::IDENTITY);
         // Observed flow a little off the projected one, so every residual stays inside the
         // Huber threshold (cost ½ Σ w r², gradient Jᵀ W r).
         let term = FlowTerm::new(
@@ -354,14 +356,8 @@ mod tests {
 
     #[test]
     fn flow_alone_recovers_the_camera_motion() {
-        let cloud = scene();
-        let c = contributors(&cloud, Pose::IDENTITY);
-        let view = PreviousView {
-            cloud: &cloud,
-            contributors: &c,
-            pose: Pose::IDENTITY,
-            intrinsics: intrinsics(),
-        };
+        let (cloud, c) = at_rest();
+        let view = view(&cloud, &c, Pose::IDENTITY);
         let truth = motion();
         // The observed flow: the exact projected flow at the true pose.
         let exact = FlowTerm::new(&view, truth, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
