@@ -23,6 +23,13 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("tracking.min_inlier_ratio", 0.0, 1.0),
     ("tracking.huber_intensity", f64::MIN_POSITIVE, f64::MAX),
     ("tracking.huber_depth_m", f64::MIN_POSITIVE, f64::MAX),
+    ("tracking.flow.sigma_px", f64::MIN_POSITIVE, f64::MAX),
+    ("tracking.flow.stride", 1.0, f64::MAX),
+    (
+        "tracking.flow.top_k",
+        1.0,
+        splat_core::render::MAX_TOP_K as f64,
+    ),
     ("mapping.window", 1.0, 1e4),
     ("mapping.max_scale_m", f64::MIN_POSITIVE, f64::MAX),
     ("mapping.densify.stride", 1.0, f64::MAX),

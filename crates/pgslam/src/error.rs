@@ -27,6 +27,9 @@ pub enum Error {
         /// What the source reported.
         error: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// The optical flow of the flow constraint failed.
+    #[error(transparent)]
+    Flow(#[from] flow::Error),
     /// A dynamic-mask source failed.
     #[error(transparent)]
     Perception(#[from] perception::Error),

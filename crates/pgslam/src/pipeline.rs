@@ -4,13 +4,14 @@ use std::borrow::Cow;
 use std::time::Instant;
 
 use datasets::Trajectory;
+use flow::OpticalFlow;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
 use perception::{
     BackgroundView, Instance, InstanceTracker, PersonDetector, PrecomputedMasks, Track,
     geometric_mask,
 };
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
-use tracking::CameraTracker;
+use tracking::{CameraTracker, FlowTerm, PreviousView, ResidualTerm};
 
 use crate::{Blackout, PipelineConfig, Resolution, Result};
 
@@ -26,6 +27,9 @@ pub struct StageTimes {
     pub masks_ms: f64,
     /// Background mapping (densification + optimisation).
     pub mapping_ms: f64,
+    /// Optical flow and its constraint's setup (`[tracking.flow]`).
+    #[serde(default)]
+    pub flow_ms: f64,
 }
 
 /// What happened to one frame.
@@ -83,6 +87,7 @@ pub(crate) struct PipelineState {
     since_keyframe: usize,
     failures_in_a_row: usize,
     gap: usize,
+    previous: Option<(Frame, Pose)>,
     times: StageTimes,
 }
 
@@ -108,6 +113,8 @@ pub struct Pipeline {
     failures_in_a_row: usize,
     /// Depth-blackout frames since the last pose: the next frame is relocalised.
     gap: usize,
+    /// The last tracked frame and its pose, the first image of the next optical flow.
+    previous: Option<(Frame, Pose)>,
     /// Time per stage.
     pub times: StageTimes,
 }
@@ -150,6 +157,7 @@ impl Pipeline {
             since_keyframe: 0,
             failures_in_a_row: 0,
             gap: 0,
+            previous: None,
             times: StageTimes::default(),
         })
     }
@@ -228,6 +236,9 @@ impl Pipeline {
             ),
             _ => 0,
         };
+        if self.config.tracking.flow.enabled {
+            self.previous = (track.ok && blackout.is_none()).then(|| (frame.clone(), track.pose));
+        }
         let observation = match &dynamic {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
@@ -344,6 +355,57 @@ impl Pipeline {
         )))
     }
 
+    /// The optical-flow constraint between the last tracked frame and `frame` (eq. 15–16), when
+    /// `[tracking.flow]` is on: DIS flow, the previous view's top-K contributors, and only
+    /// pixels static in the previous frame that land on pixels `frame` keeps for stage 1.
+    fn flow_term(&mut self, frame: &Frame) -> Result<Option<FlowTerm>> {
+        let cfg = self.config.tracking.flow;
+        let Some((prev, prev_pose)) = self.previous.as_ref().filter(|_| cfg.enabled) else {
+            return Ok(None);
+        };
+        let t = Instant::now();
+        let observed = flow::Dis::new(flow::Preset::Medium).flow(&prev.rgb, &frame.rgb)?;
+        let model = self.background.tracking_model();
+        let render = self.raster.render(
+            &model,
+            &Camera::from_world_pose(prev.intrinsics, *prev_pose),
+            &RenderOptions {
+                top_k: cfg.top_k.max(1),
+                ..RenderOptions::default()
+            },
+        )?;
+        let Some(contributors) = render.contributors else {
+            return Ok(None);
+        };
+        let view = PreviousView {
+            cloud: &model,
+            contributors: &contributors,
+            pose: *prev_pose,
+            intrinsics: prev.intrinsics,
+        };
+        let predicted = self.tracker.predict().unwrap_or(*prev_pose);
+        let (w, h) = frame.depth.size();
+        let dynamic = self.dynamic.as_ref().filter(|d| d.size() == (w, h));
+        let term = FlowTerm::new(
+            &view,
+            predicted,
+            |x, y| {
+                if dynamic.is_some_and(|d| *d.get(x, y)) {
+                    return None;
+                }
+                let f = observed.get(x, y);
+                let (u, v) = ((x as f32 + f[0]).round(), (y as f32 + f[1]).round());
+                let inside = u >= 0.0 && v >= 0.0 && u < w as f32 && v < h as f32;
+                (inside && *frame.depth.get(u as u32, v as u32) > 0.0).then_some(f)
+            },
+            cfg.stride,
+            cfg.weight,
+            cfg.sigma_px,
+        );
+        self.times.flow_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(Some(term))
+    }
+
     /// A frame that cannot be localised (or cannot begin the map): no pose, no mapping; the
     /// next frame with depth is relocalised.
     fn blacked_out(&mut self, blackout: Option<Blackout>) -> FrameReport {
@@ -374,15 +436,26 @@ impl Pipeline {
             .poses
             .last()
             .expect("a pose before any tracked frame");
+        let flow = match (self.gap, blackout) {
+            (0, None) => self.flow_term(frame)?,
+            _ => None,
+        };
         let model = self.background.tracking_model();
-        let raster = self.raster.as_mut();
         let mut track = if self.gap > 0 {
             None
         } else if blackout == Some(Blackout::NoImage) {
+            let raster = self.raster.as_mut();
             Some(self.tracker.track_depth_only(raster, &model, frame, last)?)
         } else {
-            Some(self.tracker.track(raster, &model, frame, last)?)
+            let raster = self.raster.as_mut();
+            let extra: Vec<&dyn ResidualTerm> =
+                flow.iter().map(|f| f as &dyn ResidualTerm).collect();
+            Some(
+                self.tracker
+                    .track_with_terms(raster, &model, frame, last, &extra)?,
+            )
         };
+        let raster = self.raster.as_mut();
         if track.is_none_or(|t| !t.ok) && self.config.recovery.relocalize_keyframes > 0 {
             let mut candidates: Vec<Pose> = self.tracker.predict().into_iter().collect();
             candidates.push(last);
@@ -569,6 +642,7 @@ impl Pipeline {
             since_keyframe: self.since_keyframe,
             failures_in_a_row: self.failures_in_a_row,
             gap: self.gap,
+            previous: self.previous.clone(),
             times: self.times,
         }
     }
@@ -588,6 +662,7 @@ impl Pipeline {
         self.since_keyframe = s.since_keyframe;
         self.failures_in_a_row = s.failures_in_a_row;
         self.gap = s.gap;
+        self.previous = s.previous;
         self.times = s.times;
     }
 

@@ -170,6 +170,9 @@ pub struct StageMs {
     pub masks: f64,
     /// Background mapping.
     pub mapping: f64,
+    /// Optical flow for the flow constraint (`[tracking.flow]`).
+    #[serde(default)]
+    pub flow: f64,
 }
 
 /// One closed loop.
@@ -596,6 +599,7 @@ impl Tally {
                 detection: pipeline.times.detection_ms,
                 masks: pipeline.times.masks_ms,
                 mapping: pipeline.times.mapping_ms,
+                flow: pipeline.times.flow_ms,
             },
             peak_rss_mib: peak_rss_mib(),
             gaussians: pipeline.local_maps().map(|m| m.cloud.len()).sum(),

@@ -176,6 +176,23 @@ fn revisiting_an_old_local_map_closes_a_loop() {
 }
 
 #[test]
+fn the_flow_constraint_tracks_the_demo() {
+    let mut cfg = no_network();
+    cfg.tracking.flow.enabled = true;
+    let demo = DemoRoom::new(30);
+    let mut p = Pipeline::new(cfg).unwrap();
+    for i in 0..demo.len() {
+        assert!(
+            p.process(demo.frame(i).unwrap()).unwrap().tracked,
+            "frame {i}"
+        );
+    }
+    assert!(p.times.flow_ms > 0.0, "the flow ran");
+    let a = ate(demo.groundtruth().unwrap(), p.trajectory(), &evo_ate()).unwrap();
+    assert!(a.stats.rmse < 0.02, "ATE {} m", a.stats.rmse);
+}
+
+#[test]
 fn frames_without_depth_do_not_break_the_pipeline() {
     let demo = DemoRoom::new(20);
     let mut p = Pipeline::new(no_network()).unwrap();

@@ -51,6 +51,38 @@ pub struct TrackingConfig {
     /// Tracking fails when fewer robust inliers (|r| ≤ 1.345σ) than this fraction of the
     /// possible residuals remain at the finest level.
     pub min_inlier_ratio: f64,
+    /// The optical-flow constraint of the static background (`[tracking.flow]`, eq. 15–16).
+    pub flow: FlowConstraintConfig,
+}
+
+/// The optical-flow constraint in stage 1 ([`FlowTerm`]); the caller supplies the observed
+/// flow.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlowConstraintConfig {
+    /// Whether stage 1 uses it.
+    pub enabled: bool,
+    /// Weight of the flow residuals against λ_P and λ_D (all residuals are divided by their
+    /// noise scale first).
+    pub weight: f64,
+    /// Noise scale σ of the observed flow, pixels.
+    pub sigma_px: f64,
+    /// Every `stride`-th pixel in x and y is constrained.
+    pub stride: u32,
+    /// Gaussians blended per pixel (the renderer's top-K contributors).
+    pub top_k: usize,
+}
+
+impl Default for FlowConstraintConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            weight: 0.5,
+            sigma_px: 1.0,
+            stride: 2,
+            top_k: 4,
+        }
+    }
 }
 
 impl Default for TrackingConfig {
@@ -64,6 +96,7 @@ impl Default for TrackingConfig {
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
             min_inlier_ratio: 0.1,
+            flow: FlowConstraintConfig::default(),
         }
     }
 }
@@ -135,7 +168,23 @@ impl CameraTracker {
         frame: &Frame,
         fallback: Pose,
     ) -> splat_core::Result<TrackResult> {
-        self.track_with(raster, cloud, frame, fallback, self.config.weights)
+        self.track_with(raster, cloud, frame, fallback, self.config.weights, &[])
+    }
+
+    /// [`Self::track`] with further residual terms beside the photometric/depth one (the
+    /// optical-flow constraint, linearised about the model camera at [`Self::predict`]).
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn track_with_terms(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        cloud: &GaussianCloud,
+        frame: &Frame,
+        fallback: Pose,
+        extra: &[&dyn ResidualTerm],
+    ) -> splat_core::Result<TrackResult> {
+        self.track_with(raster, cloud, frame, fallback, self.config.weights, extra)
     }
 
     /// [`Self::track`] on depth alone (λ_P = 0), for a frame whose image has no content: its
@@ -154,7 +203,7 @@ impl CameraTracker {
             lambda_p: 0.0,
             ..self.config.weights
         };
-        self.track_with(raster, cloud, frame, fallback, weights)
+        self.track_with(raster, cloud, frame, fallback, weights, &[])
     }
 
     fn track_with(
@@ -164,9 +213,10 @@ impl CameraTracker {
         frame: &Frame,
         fallback: Pose,
         weights: AppearanceWeights,
+        extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
         let predicted = self.predict().unwrap_or(fallback);
-        let result = self.align_from(raster, cloud, frame, predicted, weights)?;
+        let result = self.align_from(raster, cloud, frame, predicted, weights, extra)?;
         self.accept(result.pose);
         Ok(result)
     }
@@ -188,7 +238,7 @@ impl CameraTracker {
     ) -> splat_core::Result<Option<TrackResult>> {
         let mut best: Option<TrackResult> = None;
         for &start in candidates {
-            let r = self.align_from(raster, cloud, frame, start, self.config.weights)?;
+            let r = self.align_from(raster, cloud, frame, start, self.config.weights, &[])?;
             if r.ok && best.is_none_or(|b| r.alignment.inlier_ratio > b.alignment.inlier_ratio) {
                 best = Some(r);
             }
@@ -208,6 +258,7 @@ impl CameraTracker {
         frame: &Frame,
         start: Pose,
         weights: AppearanceWeights,
+        extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
         let cfg = &self.config;
         let levels = cfg.pyramid_levels.max(1);
@@ -230,7 +281,9 @@ impl CameraTracker {
             huber_depth_m: cfg.huber_depth_m,
             stride: 1,
         };
-        let alignment = align(&observed, &model, &[&term], &cfg.solver);
+        let mut terms: Vec<&dyn ResidualTerm> = vec![&term];
+        terms.extend_from_slice(extra);
+        let alignment = align(&observed, &model, &terms, &cfg.solver);
         let ok =
             alignment.inlier_ratio >= cfg.min_inlier_ratio && alignment.model_from_obs.is_finite();
         let pose = if ok {
