@@ -199,3 +199,28 @@ fn bad_frames_are_skipped_and_listed_or_end_the_run_on_request() {
     assert_eq!(s["frames_done"], 4);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_depth_blackout_is_reported_as_it_starts_and_ends() {
+    let dir = scratch("blackout");
+    let (seq, config) = sequence(&dir, 16);
+    for n in 6..9 {
+        let (_, depth) = listed(&seq, "depth.txt", n);
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(160, 120)
+            .save(&depth)
+            .unwrap();
+    }
+    let out = dir.join("out");
+    let o = run(&seq, &config, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: frame 6: no valid depth")
+            && stderr.contains("frame 9: no valid depth over after 3 frames; tracking resumed"),
+        "{stderr}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["blackout_frames"].as_array().unwrap().len(), 3);
+    assert_eq!(pose_lines(&out).len(), 13);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
