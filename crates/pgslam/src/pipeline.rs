@@ -732,7 +732,6 @@ fn without<'a>(frame: &'a Frame, dynamic: Option<&Mask>) -> Cow<'a, Frame> {
     Cow::Owned(f)
 }
 
-/// Fraction of `mask`'s pixels that are set.
 /// The union of the masks present (all of one size); `None` when none is.
 fn union_of<const N: usize>(masks: [Option<&Mask>; N]) -> Result<Option<Mask>> {
     let present: Vec<&Mask> = masks.into_iter().flatten().collect();
@@ -746,6 +745,7 @@ fn union_of<const N: usize>(masks: [Option<&Mask>; N]) -> Result<Option<Mask>> {
     )?))
 }
 
+/// Fraction of `mask`'s pixels that are set.
 fn fraction(mask: &Mask) -> f64 {
     let n = mask.as_slice().iter().filter(|&&m| m).count();
     n as f64 / mask.as_slice().len().max(1) as f64
