@@ -559,6 +559,8 @@ impl Pipeline {
     /// world frame), else at the last pose — when the map is still empty because earlier
     /// frames had no valid depth.
     fn initialize(&mut self, frame: Frame) -> Result<FrameReport> {
+        // The map begins here: there is nothing to relocalise against yet.
+        self.gap = 0;
         let first = self.trajectory.is_empty();
         let pose = self
             .trajectory
