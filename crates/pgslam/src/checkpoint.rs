@@ -13,7 +13,7 @@ use crate::{Error, PipelineConfig, Result};
 
 const MAGIC: &[u8; 8] = b"PGSLAMCK";
 /// Bumped whenever the saved state changes shape.
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// The file name of a run folder's checkpoint.
 pub(crate) const FILE: &str = "checkpoint.bin";
@@ -33,6 +33,8 @@ pub(crate) struct Checkpoint {
     pub tally: crate::run::Tally,
     /// The pipeline's state.
     pub pipeline: crate::pipeline::PipelineState,
+    /// … and its time per stage.
+    pub times: crate::StageTimes,
     /// Classes of the instances written by `--save-masks`, if it was on.
     pub mask_classes: Option<std::collections::BTreeMap<u16, perception::Class>>,
 }

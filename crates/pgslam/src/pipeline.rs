@@ -73,39 +73,18 @@ enum MappingStep {
     Recover,
 }
 
-/// What a checkpoint saves of a [`Pipeline`]: all but the configuration, the rasterizer and the
-/// networks, which hold no state of the run.
+/// The state of a run inside a [`Pipeline`], which a checkpoint saves: all but the
+/// configuration, the rasterizer and the networks, which hold none.
 #[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct PipelineState {
     tracker: CameraTracker,
     background: BackgroundMap,
-    timestamps: Vec<f64>,
-    poses: Vec<Pose>,
-    dynamic: Option<Mask>,
-    people: Option<Mask>,
-    instances: InstanceTracker,
-    since_keyframe: usize,
-    failures_in_a_row: usize,
-    gap: usize,
-    previous: Option<(Frame, Pose)>,
-    times: StageTimes,
-}
-
-/// PG-SLAM's pipeline (static background part).
-pub struct Pipeline {
-    config: PipelineConfig,
-    raster: Box<dyn Rasterizer>,
-    tracker: CameraTracker,
-    background: BackgroundMap,
+    #[serde(with = "trajectory_serde")]
     trajectory: Trajectory,
     /// The latest frame's dynamic pixels (processing resolution), which the next frame's first
     /// stage-1 pass leaves out.
     dynamic: Option<Mask>,
-    /// Offline instance masks, when the run was given them.
-    precomputed: Option<PrecomputedMasks>,
-    /// The person detector, when `[perception] network` is on.
-    persons: Option<PersonDetector>,
-    /// Its latest detection (dilated), reused between detections.
+    /// The person detector's latest detection (dilated), reused between detections.
     people: Option<Mask>,
     /// Stable ids for the detected instances over time.
     instances: InstanceTracker,
@@ -115,6 +94,33 @@ pub struct Pipeline {
     gap: usize,
     /// The last tracked frame and its pose, the first image of the next optical flow.
     previous: Option<(Frame, Pose)>,
+}
+
+/// `Trajectory` (of `datasets`, which has no serde) as its two lists.
+mod trajectory_serde {
+    use datasets::Trajectory;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use splat_core::Pose;
+
+    pub(super) fn serialize<S: Serializer>(t: &Trajectory, s: S) -> Result<S::Ok, S::Error> {
+        (&t.timestamps, &t.poses).serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Trajectory, D::Error> {
+        let (timestamps, poses) = <(Vec<f64>, Vec<Pose>)>::deserialize(d)?;
+        Ok(Trajectory { timestamps, poses })
+    }
+}
+
+/// PG-SLAM's pipeline (static background part).
+pub struct Pipeline {
+    config: PipelineConfig,
+    raster: Box<dyn Rasterizer>,
+    /// Offline instance masks, when the run was given them.
+    precomputed: Option<PrecomputedMasks>,
+    /// The person detector, when `[perception] network` is on.
+    persons: Option<PersonDetector>,
+    state: PipelineState,
     /// Time per stage.
     pub times: StageTimes,
 }
@@ -145,19 +151,21 @@ impl Pipeline {
             .map_err(|source| crate::Error::Detector { source })?;
         Ok(Self {
             raster,
-            tracker: CameraTracker::new(config.tracking),
-            config,
-            background: BackgroundMap::new(),
-            trajectory: Trajectory::default(),
-            dynamic: None,
             precomputed: None,
             persons,
-            people: None,
-            instances: InstanceTracker::new(config.perception.instances),
-            since_keyframe: 0,
-            failures_in_a_row: 0,
-            gap: 0,
-            previous: None,
+            state: PipelineState {
+                tracker: CameraTracker::new(config.tracking),
+                background: BackgroundMap::new(),
+                trajectory: Trajectory::default(),
+                dynamic: None,
+                people: None,
+                instances: InstanceTracker::new(config.perception.instances),
+                since_keyframe: 0,
+                failures_in_a_row: 0,
+                gap: 0,
+                previous: None,
+            },
+            config,
             times: StageTimes::default(),
         })
     }
@@ -173,12 +181,16 @@ impl Pipeline {
     /// The instances seen in the latest detection, with their stable ids (masks at the
     /// processing resolution, without the margin).
     pub fn latest_instances(&self) -> impl Iterator<Item = &Track> {
-        self.instances.tracks().iter().filter(|t| t.missing == 0)
+        self.state
+            .instances
+            .tracks()
+            .iter()
+            .filter(|t| t.missing == 0)
     }
 
     /// The latest frame's dynamic pixels at the processing resolution, if any source ran.
     pub fn latest_dynamic_mask(&self) -> Option<&Mask> {
-        self.dynamic.as_ref()
+        self.state.dynamic.as_ref()
     }
 
     /// Processes one frame: predict → stage 1 → background mapping → record.
@@ -191,7 +203,7 @@ impl Pipeline {
             Resolution::Half => frame.downscaled(2),
         };
         let blackout = self.config.recovery.assess(&frame);
-        let initializing = self.background.needs_initialization();
+        let initializing = self.state.background.needs_initialization();
         // No pose without depth; and a map must not begin with a frame that has no image.
         if blackout == Some(Blackout::NoDepth) || (initializing && blackout.is_some()) {
             return Ok(self.blacked_out(blackout));
@@ -203,8 +215,8 @@ impl Pipeline {
         // pixels, are left out of stage 1 (eq. 13): predict (constant velocity) and localise
         // against the background.
         let people = self.detect_people(&frame)?;
-        let first_pass = union_of([people.as_ref(), self.dynamic.as_ref()])?;
-        let before = self.tracker.clone();
+        let first_pass = union_of([people.as_ref(), self.state.dynamic.as_ref()])?;
+        let before = self.state.tracker.clone();
         let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
@@ -215,19 +227,19 @@ impl Pipeline {
         if let Some(d) = &dynamic
             && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
         {
-            self.tracker = before;
+            self.state.tracker = before;
             track = self.localize_stage_one(&without(&frame, Some(d)), blackout)?;
         }
-        self.gap = 0;
-        let index = self.trajectory.len();
-        self.trajectory.push(frame.timestamp_s, track.pose);
+        self.state.gap = 0;
+        let index = self.state.trajectory.len();
+        self.state.trajectory.push(frame.timestamp_s, track.pose);
         // The foreground plugs in here, at the stage-1 pose: the foreground maps (§IV), stage 2
         // (eq. 14) and the optical-flow constraint (eq. 15–17).
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
         // Whatever moved away from where it was mapped leaves Gaussians in free space in front
         // of what its pixels now see; a failed frame's pose is too unsure to judge that.
         let ghosts_removed = match &dynamic {
-            Some(d) if track.ok => self.background.remove_ghosts(
+            Some(d) if track.ok => self.state.background.remove_ghosts(
                 &track.pose,
                 &frame.intrinsics,
                 &frame.depth,
@@ -237,13 +249,14 @@ impl Pipeline {
             _ => 0,
         };
         if self.config.tracking.flow.enabled {
-            self.previous = (track.ok && blackout.is_none()).then(|| (frame.clone(), track.pose));
+            self.state.previous =
+                (track.ok && blackout.is_none()).then(|| (frame.clone(), track.pose));
         }
         let observation = match &dynamic {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
         };
-        self.dynamic = dynamic;
+        self.state.dynamic = dynamic;
         let step = match self.mapping_step(track.ok) {
             // A frame without image content would map black Gaussians.
             _ if blackout.is_some() => MappingStep::Skip,
@@ -272,19 +285,19 @@ impl Pipeline {
         let t = Instant::now();
         let margin = self.config.perception.precomputed_margin_px;
         let every = self.config.perception.detect_every.max(1);
-        let index = self.trajectory.len();
-        let mask = match &self.people {
+        let index = self.state.trajectory.len();
+        let mask = match &self.state.people {
             Some(last) if index % every != 0 && last.size() == frame.depth.size() => {
                 perception::geometric::dilate(last, margin)
             }
             _ => {
                 let found = detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?;
                 let people: Vec<Instance> = found.persons.into_iter().map(|p| p.instance).collect();
-                self.instances.update(&people, None)?;
+                self.state.instances.update(&people, None)?;
                 let (w, h) = frame.depth.size();
                 let mask = perception::union(people.iter().map(|p| &p.mask), w, h)?;
                 let mask = perception::geometric::dilate(&mask, margin);
-                self.people = Some(mask.clone());
+                self.state.people = Some(mask.clone());
                 mask
             }
         };
@@ -309,7 +322,7 @@ impl Pipeline {
 
     /// The network-free check against the background rendered at `pose`.
     fn geometric(&mut self, frame: &Frame, pose: &Pose) -> Result<Mask> {
-        let model = self.background.tracking_model();
+        let model = self.state.background.tracking_model();
         let out = self.raster.render(
             &model,
             &Camera::from_world_pose(frame.intrinsics, *pose),
@@ -355,63 +368,12 @@ impl Pipeline {
         )))
     }
 
-    /// The optical-flow constraint between the last tracked frame and `frame` (eq. 15–16), when
-    /// `[tracking.flow]` is on: DIS flow, the previous view's top-K contributors, and only
-    /// pixels static in the previous frame that land on pixels `frame` keeps for stage 1.
-    fn flow_term(&mut self, frame: &Frame) -> Result<Option<FlowTerm>> {
-        let cfg = self.config.tracking.flow;
-        let Some((prev, prev_pose)) = self.previous.as_ref().filter(|_| cfg.enabled) else {
-            return Ok(None);
-        };
-        let t = Instant::now();
-        let observed = flow::Dis::new(flow::Preset::Medium).flow(&prev.rgb, &frame.rgb)?;
-        let model = self.background.tracking_model();
-        let render = self.raster.render(
-            &model,
-            &Camera::from_world_pose(prev.intrinsics, *prev_pose),
-            &RenderOptions {
-                top_k: cfg.top_k.max(1),
-                ..RenderOptions::default()
-            },
-        )?;
-        let Some(contributors) = render.contributors else {
-            return Ok(None);
-        };
-        let view = PreviousView {
-            cloud: &model,
-            contributors: &contributors,
-            pose: *prev_pose,
-            intrinsics: prev.intrinsics,
-        };
-        let predicted = self.tracker.predict().unwrap_or(*prev_pose);
-        let (w, h) = frame.depth.size();
-        let dynamic = self.dynamic.as_ref().filter(|d| d.size() == (w, h));
-        let term = FlowTerm::new(
-            &view,
-            predicted,
-            |x, y| {
-                if dynamic.is_some_and(|d| *d.get(x, y)) {
-                    return None;
-                }
-                let f = observed.get(x, y);
-                let (u, v) = ((x as f32 + f[0]).round(), (y as f32 + f[1]).round());
-                let inside = u >= 0.0 && v >= 0.0 && u < w as f32 && v < h as f32;
-                (inside && *frame.depth.get(u as u32, v as u32) > 0.0).then_some(f)
-            },
-            cfg.stride,
-            cfg.weight,
-            cfg.sigma_px,
-        );
-        self.times.flow_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok(Some(term))
-    }
-
     /// A frame that cannot be localised (or cannot begin the map): no pose, no mapping; the
     /// next frame with depth is relocalised.
     fn blacked_out(&mut self, blackout: Option<Blackout>) -> FrameReport {
-        self.gap += 1;
+        self.state.gap += 1;
         // Its masks say nothing about the next frame.
-        self.dynamic = None;
+        self.state.dynamic = None;
         FrameReport {
             pose: None,
             blackout,
@@ -432,43 +394,62 @@ impl Pipeline {
     ) -> Result<tracking::TrackResult> {
         let t = Instant::now();
         let last = *self
+            .state
             .trajectory
             .poses
             .last()
             .expect("a pose before any tracked frame");
-        let flow = match (self.gap, blackout) {
-            (0, None) => self.flow_term(frame)?,
+        let model = self.state.background.tracking_model();
+        let flow = match (self.state.gap, blackout) {
+            (0, None) => {
+                let t = Instant::now();
+                let term = flow_term(
+                    self.raster.as_mut(),
+                    &self.state,
+                    &self.config.tracking.flow,
+                    frame,
+                    &model,
+                )?;
+                self.times.flow_ms += t.elapsed().as_secs_f64() * 1e3;
+                term
+            }
             _ => None,
         };
-        let model = self.background.tracking_model();
-        let mut track = if self.gap > 0 {
+        let mut track = if self.state.gap > 0 {
             None
         } else if blackout == Some(Blackout::NoImage) {
             let raster = self.raster.as_mut();
-            Some(self.tracker.track_depth_only(raster, &model, frame, last)?)
+            Some(
+                self.state
+                    .tracker
+                    .track_depth_only(raster, &model, frame, last)?,
+            )
         } else {
             let raster = self.raster.as_mut();
             let extra: Vec<&dyn ResidualTerm> =
                 flow.iter().map(|f| f as &dyn ResidualTerm).collect();
             Some(
-                self.tracker
+                self.state
+                    .tracker
                     .track_with_terms(raster, &model, frame, last, &extra)?,
             )
         };
         let raster = self.raster.as_mut();
         if track.is_none_or(|t| !t.ok) && self.config.recovery.relocalize_keyframes > 0 {
-            let mut candidates: Vec<Pose> = self.tracker.predict().into_iter().collect();
+            let mut candidates: Vec<Pose> = self.state.tracker.predict().into_iter().collect();
             candidates.push(last);
             let keyframes: Vec<Pose> = self
+                .state
                 .background
                 .local_maps()
                 .flat_map(|m| m.keyframes.iter().map(|k| k.pose))
                 .collect();
             let k = self.config.recovery.relocalize_keyframes;
             candidates.extend(keyframes.iter().rev().take(k));
-            if let Some(found) = self
-                .tracker
-                .relocalize(raster, &model, frame, &candidates)?
+            if let Some(found) =
+                self.state
+                    .tracker
+                    .relocalize(raster, &model, frame, &candidates)?
             {
                 track = Some(found);
             }
@@ -476,7 +457,7 @@ impl Pipeline {
         let track = match track {
             Some(t) => t,
             // Nothing aligned after a gap: resume from the last pose, as a failed frame.
-            None => self.tracker.track(raster, &model, frame, last)?,
+            None => self.state.tracker.track(raster, &model, frame, last)?,
         };
         self.times.tracking_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(track)
@@ -486,20 +467,20 @@ impl Pipeline {
     /// the map; after `recover_after` failures in a row the next local map begins.
     fn mapping_step(&mut self, tracked: bool) -> MappingStep {
         let cfg = &self.config;
-        self.failures_in_a_row = if tracked {
+        self.state.failures_in_a_row = if tracked {
             0
         } else {
-            self.failures_in_a_row + 1
+            self.state.failures_in_a_row + 1
         };
-        if cfg.recover_after > 0 && self.failures_in_a_row >= cfg.recover_after {
+        if cfg.recover_after > 0 && self.state.failures_in_a_row >= cfg.recover_after {
             // Lost for too long: restart mapping here rather than coasting on a stale model.
-            self.failures_in_a_row = 0;
-            self.tracker.reset_motion();
+            self.state.failures_in_a_row = 0;
+            self.state.tracker.reset_motion();
             return MappingStep::Recover;
         }
-        self.since_keyframe += 1;
-        if tracked && self.since_keyframe >= cfg.keyframe_every.max(1) {
-            self.since_keyframe = 0;
+        self.state.since_keyframe += 1;
+        if tracked && self.state.since_keyframe >= cfg.keyframe_every.max(1) {
+            self.state.since_keyframe = 0;
             MappingStep::Keyframe
         } else {
             MappingStep::Skip
@@ -520,9 +501,10 @@ impl Pipeline {
         }
         let cfg = self.config.mapping;
         let t = Instant::now();
-        let next_map = step == MappingStep::Recover || self.background.needs_new_map(&pose, &cfg);
+        let next_map =
+            step == MappingStep::Recover || self.state.background.needs_new_map(&pose, &cfg);
         if next_map {
-            let corrections = self.background.start_next_map(
+            let corrections = self.state.background.start_next_map(
                 self.raster.as_mut(),
                 observation,
                 pose,
@@ -533,10 +515,12 @@ impl Pipeline {
                 self.apply(c);
             }
         } else {
-            self.background
+            self.state
+                .background
                 .add_keyframe(self.raster.as_mut(), observation, pose, &cfg)?;
         }
         let loss = self
+            .state
             .background
             .optimize_active(self.raster.as_mut(), &cfg)?;
         self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
@@ -546,12 +530,12 @@ impl Pipeline {
     /// Carries a map correction to the trajectory and, when it reaches the latest frame, to
     /// the tracker's motion model.
     fn apply(&mut self, c: &Correction) {
-        let end = c.end_frame.unwrap_or(self.trajectory.len());
-        for p in &mut self.trajectory.poses[c.first_frame..end] {
+        let end = c.end_frame.unwrap_or(self.state.trajectory.len());
+        for p in &mut self.state.trajectory.poses[c.first_frame..end] {
             *p = c.correction * *p;
         }
         if c.end_frame.is_none() {
-            self.tracker.correct(&c.correction);
+            self.state.tracker.correct(&c.correction);
         }
     }
 
@@ -560,9 +544,10 @@ impl Pipeline {
     /// frames had no valid depth.
     fn initialize(&mut self, frame: Frame) -> Result<FrameReport> {
         // The map begins here: there is nothing to relocalise against yet.
-        self.gap = 0;
-        let first = self.trajectory.is_empty();
+        self.state.gap = 0;
+        let first = self.state.trajectory.is_empty();
         let pose = self
+            .state
             .trajectory
             .poses
             .last()
@@ -579,16 +564,16 @@ impl Pipeline {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
         };
-        self.dynamic = dynamic;
-        let loss = self.background.initialize(
+        self.state.dynamic = dynamic;
+        let loss = self.state.background.initialize(
             self.raster.as_mut(),
             observation,
             pose,
             &self.config.mapping,
         )?;
         self.times.mapping_ms += t.elapsed().as_secs_f64() * 1e3;
-        self.tracker.accept(pose);
-        self.trajectory.push(timestamp, pose);
+        self.state.tracker.accept(pose);
+        self.state.trajectory.push(timestamp, pose);
         Ok(FrameReport {
             pose: Some(pose),
             blackout: None,
@@ -608,7 +593,7 @@ impl Pipeline {
     pub fn keyframe_psnr(&mut self) -> Result<Option<KeyframePsnr>> {
         let map = self.background();
         let (mut all, mut stat) = (Vec::new(), Vec::new());
-        for m in self.background.local_maps() {
+        for m in self.state.background.local_maps() {
             for kf in &m.keyframes {
                 let out = self.raster.render(
                     &map,
@@ -633,39 +618,14 @@ impl Pipeline {
 
     /// Its state, for a checkpoint.
     pub(crate) fn state(&self) -> PipelineState {
-        PipelineState {
-            tracker: self.tracker.clone(),
-            background: self.background.clone(),
-            timestamps: self.trajectory.timestamps.clone(),
-            poses: self.trajectory.poses.clone(),
-            dynamic: self.dynamic.clone(),
-            people: self.people.clone(),
-            instances: self.instances.clone(),
-            since_keyframe: self.since_keyframe,
-            failures_in_a_row: self.failures_in_a_row,
-            gap: self.gap,
-            previous: self.previous.clone(),
-            times: self.times,
-        }
+        self.state.clone()
     }
 
-    /// Takes up a checkpoint's state: the next frame is processed as if the run had never
-    /// stopped.
-    pub(crate) fn restore(&mut self, s: PipelineState) {
-        self.tracker = s.tracker;
-        self.background = s.background;
-        self.trajectory = Trajectory {
-            timestamps: s.timestamps,
-            poses: s.poses,
-        };
-        self.dynamic = s.dynamic;
-        self.people = s.people;
-        self.instances = s.instances;
-        self.since_keyframe = s.since_keyframe;
-        self.failures_in_a_row = s.failures_in_a_row;
-        self.gap = s.gap;
-        self.previous = s.previous;
-        self.times = s.times;
+    /// Takes up a checkpoint's state and stage times: the next frame is processed as if the
+    /// run had never stopped.
+    pub(crate) fn restore(&mut self, state: PipelineState, times: StageTimes) {
+        self.state = state;
+        self.times = times;
     }
 
     /// The configuration the pipeline runs with.
@@ -680,23 +640,76 @@ impl Pipeline {
 
     /// Loops closed so far, in order.
     pub fn loops(&self) -> &[LoopClosure] {
-        self.background.loops()
+        self.state.background.loops()
     }
 
     /// One pose per processed frame, `world_from_camera`, first frame at the identity.
     pub fn trajectory(&self) -> &Trajectory {
-        &self.trajectory
+        &self.state.trajectory
     }
 
     /// All local maps, the Gaussians of each tagged with its id.
     pub fn local_maps(&self) -> impl Iterator<Item = &LocalMap> {
-        self.background.local_maps()
+        self.state.background.local_maps()
     }
 
     /// The background map: every local map's Gaussians together.
     pub fn background(&self) -> GaussianCloud {
-        self.background.cloud()
+        self.state.background.cloud()
     }
+}
+
+/// The optical-flow constraint between the last tracked frame and `frame` (eq. 15–16), when
+/// `[tracking.flow]` is on: DIS flow, the previous view's top-K contributors, and only
+/// pixels static in the previous frame that land on pixels `frame` keeps for stage 1.
+fn flow_term(
+    raster: &mut dyn Rasterizer,
+    state: &PipelineState,
+    cfg: &tracking::FlowConstraintConfig,
+    frame: &Frame,
+    model: &GaussianCloud,
+) -> Result<Option<FlowTerm>> {
+    let Some((prev, prev_pose)) = state.previous.as_ref().filter(|_| cfg.enabled) else {
+        return Ok(None);
+    };
+    let observed = flow::Dis::new(flow::Preset::Medium).flow(&prev.rgb, &frame.rgb)?;
+    let render = raster.render(
+        model,
+        &Camera::from_world_pose(prev.intrinsics, *prev_pose),
+        &RenderOptions {
+            top_k: cfg.top_k.max(1),
+            ..RenderOptions::default()
+        },
+    )?;
+    let Some(contributors) = render.contributors else {
+        return Ok(None);
+    };
+    let view = PreviousView {
+        cloud: model,
+        contributors: &contributors,
+        pose: *prev_pose,
+        intrinsics: prev.intrinsics,
+    };
+    let predicted = state.tracker.predict().unwrap_or(*prev_pose);
+    let (w, h) = frame.depth.size();
+    let dynamic = state.dynamic.as_ref().filter(|d| d.size() == (w, h));
+    let term = FlowTerm::new(
+        &view,
+        predicted,
+        |x, y| {
+            if dynamic.is_some_and(|d| *d.get(x, y)) {
+                return None;
+            }
+            let f = observed.get(x, y);
+            let (u, v) = ((x as f32 + f[0]).round(), (y as f32 + f[1]).round());
+            let inside = u >= 0.0 && v >= 0.0 && u < w as f32 && v < h as f32;
+            (inside && *frame.depth.get(u as u32, v as u32) > 0.0).then_some(f)
+        },
+        cfg.stride,
+        cfg.weight,
+        cfg.sigma_px,
+    );
+    Ok(Some(term))
 }
 
 /// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).

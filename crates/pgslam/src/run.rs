@@ -435,6 +435,7 @@ fn checkpoint(
             ..tally.clone()
         },
         pipeline: pipeline.state(),
+        times: pipeline.times,
         mask_classes: masks.map(|m| m.classes().clone()),
     }
 }
@@ -476,7 +477,7 @@ fn resume<S: FrameSource>(
             "saving masks (--save-masks) must be as in the run".into(),
         ));
     }
-    pipeline.restore(ck.pipeline);
+    pipeline.restore(ck.pipeline, ck.times);
     if let (Some(m), Some(classes)) = (masks, ck.mask_classes) {
         m.resume(classes);
     }
