@@ -5,6 +5,7 @@ mod architecture_tests;
 mod ate;
 mod download;
 mod eval;
+mod items;
 mod models;
 mod pgslam_bin;
 mod rpe;
@@ -24,6 +25,9 @@ struct Cli {
 enum Command {
     /// Absolute trajectory error of EST against GT (TUM files), as evo_ape / evaluate_ate.py.
     Ate(ate::AteArgs),
+    /// Error of every rigid item a run found against the reference items (synthetic
+    /// `objects.txt`), after the camera trajectory's alignment.
+    Items(items::ItemsArgs),
     /// Score trajectories per sequence and write a Table-I-shaped report.
     Eval(eval::EvalArgs),
     /// Download and extract benchmark sequences (TUM, Bonn, NeuMan).
@@ -45,6 +49,7 @@ fn main() -> anyhow::Result<()> {
         Command::Rpe(args) => rpe::run(&args),
         Command::Download(args) => download::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Items(args) => items::run(&args),
         Command::Synth(args) => synth::run(&args),
         Command::Models(args) => models::run(&args),
         Command::Setup(args) => setup::run(&args),

@@ -115,18 +115,27 @@ pub struct Ate {
     pub errors: Vec<f64>,
 }
 
-/// ATE of `estimate` against `reference` over camera (or body-root) positions.
-///
-/// # Errors
-/// [`Error::Degenerate`] when no timestamps pair up, or the alignment is undetermined.
-pub fn ate(reference: &Trajectory, estimate: &Trajectory, opts: &AteOptions) -> Result<Ate> {
-    let pairs = associate(
+/// The `(reference index, estimate index)` pairs of two trajectories by `opts`' association.
+pub(crate) fn pairs(
+    reference: &Trajectory,
+    estimate: &Trajectory,
+    opts: &AteOptions,
+) -> Vec<(usize, usize)> {
+    associate(
         &reference.timestamps,
         &estimate.timestamps,
         opts.max_difference_s,
         opts.offset_s,
         opts.association,
-    );
+    )
+}
+
+/// ATE of `estimate` against `reference` over camera (or body-root) positions.
+///
+/// # Errors
+/// [`Error::Degenerate`] when no timestamps pair up, or the alignment is undetermined.
+pub fn ate(reference: &Trajectory, estimate: &Trajectory, opts: &AteOptions) -> Result<Ate> {
+    let pairs = pairs(reference, estimate, opts);
     if pairs.is_empty() {
         return Err(Error::Degenerate(format!(
             "no timestamps pair up within {} s (reference {}, estimate {} poses)",

@@ -11,6 +11,8 @@
 //!   conventions: [`AteOptions::EVO`] (`evo_ape tum GT EST -a`) and [`AteOptions::TUM`]
 //!   (`evaluate_ate.py`, which the dynamic-SLAM papers report).
 //! - **RPE**: statistics of relative-motion errors over pose pairs Δ apart ([`rpe`]).
+//! - **Item error**: a rigid item's `world_from_item` trajectory against its reference, after
+//!   the camera trajectory's alignment ([`item_error`]).
 //! - **Image metrics**: [`psnr`] and [`ssim`] over all pixels or a mask.
 //!
 //! ```text
@@ -25,6 +27,7 @@ mod align;
 mod ate;
 mod error;
 mod image_metrics;
+mod item;
 mod rpe;
 
 pub use align::{AlignmentMode, Similarity, umeyama};
@@ -32,4 +35,5 @@ pub use ate::{Ate, AteOptions, ErrorStats, ate};
 pub use datasets::{Association, Trajectory, associate};
 pub use error::{Error, Result};
 pub use image_metrics::{psnr, ssim};
+pub use item::{ItemError, item_error, pose_alignment};
 pub use rpe::{Delta, RpeComponent, RpeOptions, rpe};

@@ -1,5 +1,39 @@
-//! Dynamic-foreground mapping for pgslam: non-rigid humans on a body model with a deformation MLP, and rigid items (§IV).
+//! Dynamic-foreground mapping for pgslam (§IV).
 //!
-//! Status: not built yet. Scope: human Gaussians initialised on the re-scaled body mesh (eq. 4),
-//! deformed by an MLP driven by the pose variation (eq. 6–8); rigid items moved by transforms from
-//! flow + depth + SVD and refined photometrically (eq. 9–10); new-observation densification (§IV-B3).
+//! Built: **rigid items** ([`rigid`], §IV-B, eq. 9–10). Each moving item is an [`ItemMap`]:
+//! Gaussians in the item's own frame and a `world_from_item` pose per frame. Its pose comes
+//! from optical flow + depth as 3-D–3-D matches and an SVD fit inside RANSAC
+//! ([`estimate_motion`]); the matches are item-frame points followed by the flow (anchors),
+//! so depth noise does not accumulate frame after frame. A photometric refinement of the pose
+//! against the item's Gaussians exists ([`ItemConfig::refine_pose`], off: measured biased by
+//! 3–6 mm); the item's appearance is refined over the two views t and t+1 with the centres
+//! frozen (eq. 10). New surface is added where the item's new-observation mask says so. An
+//! item that stops moving stays an item (its pixels stay dynamic); no item ever joins the
+//! background, since a resting item may move again. [`Items`] holds a run's items, decides
+//! which instance mask belongs to which, and begins items only from instances that move.
+//!
+//! Not built yet: humans (§IV-A, eq. 4–8: body-attached Gaussians and the deformation MLP).
+
+pub mod rigid;
+
+pub use rigid::{
+    ItemConfig, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views, estimate_motion,
+    flow_matches,
+};
+
+/// What can go wrong in the foreground maps.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A render error.
+    #[error(transparent)]
+    Render(#[from] splat_core::Error),
+    /// Inputs that do not fit together (sizes, non-finite poses).
+    #[error("{0}")]
+    Input(String),
+    /// Too few or degenerate matches for a motion.
+    #[error("{0}")]
+    Degenerate(String),
+}
+
+/// This crate's result.
+pub type Result<T> = std::result::Result<T, Error>;

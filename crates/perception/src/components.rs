@@ -8,7 +8,8 @@ use splat_core::{DepthImage, Image, Mask};
 use crate::{Error, Result};
 
 /// How masks are split and cleaned.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ComponentConfig {
     /// Neighbours with valid depths d₁, d₂ are connected when |d₁ − d₂| ≤ ratio · min(d₁, d₂).
     pub depth_jump_ratio: f32,

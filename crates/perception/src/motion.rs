@@ -11,7 +11,8 @@ use crate::components::{ComponentConfig, depth_components};
 use crate::{Class, Error, Instance, Result};
 
 /// Thresholds of the motion test.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct MotionConfig {
     /// A pixel moves when |observed − induced| exceeds this many pixels …
     pub min_residual_px: f32,

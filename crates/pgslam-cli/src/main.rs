@@ -85,6 +85,11 @@ struct RunArgs {
     /// instances are dynamic, besides what the `[perception]` sources find.
     #[arg(long)]
     masks: Option<PathBuf>,
+    /// Offline forward optical flow for the rigid items (`<timestamp>.flo`, t → t+1, with
+    /// optional `<timestamp>_occ.png`; the `flow/` folder of a synthetic sequence) in place
+    /// of DIS. A frame without its file stops the run.
+    #[arg(long)]
+    flow: Option<PathBuf>,
     /// Write each frame's dynamic pixels and instances into OUT/masks/ (16-bit PNG: 0 static,
     /// 1 dynamic, 2 + id per tracked instance; classes.json), the layout --masks reads.
     #[arg(long)]
@@ -196,6 +201,9 @@ fn run_source<S: FrameSource>(
         let masks = PrecomputedMasks::open(dir)
             .with_context(|| format!("opening the masks in {}", dir.display()))?;
         pipeline = pipeline.with_precomputed_masks(masks);
+    }
+    if let Some(dir) = &a.flow {
+        pipeline = pipeline.with_precomputed_flow(pgslam::PrecomputedFlow::open(dir)?);
     }
     let stop = interrupt_flag()?;
     let total = (source.len().div_ceil(a.stride.max(1))).min(a.max_frames.unwrap_or(usize::MAX));

@@ -101,6 +101,25 @@ pub struct PipelineConfig {
     pub mapping: MappingConfig,
     /// Sensor blackouts and relocalisation.
     pub recovery: RecoveryConfig,
+    /// Rigid items: found by motion segmentation, mapped and moved (`[items]`, §IV-B).
+    pub items: ItemsConfig,
+}
+
+/// Rigid items (TOML section `[items]`, §IV-B): moving pixels are found by motion
+/// segmentation (observed flow against the flow the stage-1 pose induces), grouped into
+/// instances, and each item gets its own Gaussians and `world_from_item` trajectory. Item
+/// pixels are dynamic: out of stage 1 and the background map, also when the item stops.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ItemsConfig {
+    /// Map rigid items. Off by default: on the real Bonn `crowd` slice the motion test still
+    /// takes parts of the background for items (docs/items.md), and it costs two DIS flows
+    /// (forward and backward) and each item's map work per frame.
+    pub enabled: bool,
+    /// The motion test (`[items.motion]`).
+    pub motion: perception::motion::MotionConfig,
+    /// The items' maps and motion estimates (`[items.map]`).
+    pub map: mapping_fg::ItemConfig,
 }
 
 impl Default for PipelineConfig {
@@ -114,6 +133,7 @@ impl Default for PipelineConfig {
             tracking: TrackingConfig::default(),
             mapping: MappingConfig::default(),
             recovery: RecoveryConfig::default(),
+            items: ItemsConfig::default(),
         }
     }
 }

@@ -46,8 +46,24 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("mapping.align.appearance_iterations", 0.0, 1e4),
     ("mapping.align.samples", 0.0, 1e7),
     ("mapping.loop_closure.graph_iterations", 0.0, 1e4),
+    ("items.motion.min_confidence", 0.0, 1.0),
+    ("items.motion.components.min_area_fraction", 0.0, 1.0),
+    ("items.map.ransac.iterations", 1.0, 1e5),
+    ("items.map.ransac.inlier_m", f64::MIN_POSITIVE, f64::MAX),
+    ("items.map.min_matches", 3.0, f64::MAX),
+    ("items.map.min_confidence", 0.0, 1.0),
+    ("items.map.min_inlier_ratio", 0.0, 1.0),
+    ("items.map.match_stride", 1.0, f64::MAX),
+    ("items.map.mask_alpha", 0.0, 1.0),
+    ("items.map.max_items", 0.0, 1e3),
     ("recovery.min_depth_fraction", 0.0, 1.0),
     ("recovery.min_intensity_std", 0.0, 1.0),
+];
+
+/// Sections that embed another section's type, with the key prefix whose ranges they share.
+const NESTED: &[(&str, &str)] = &[
+    ("items.map.tracking.", "tracking."),
+    ("items.map.mapping.", "mapping."),
 ];
 
 /// The first value of `cfg` out of range, as a message naming key, value and range.
@@ -60,16 +76,24 @@ pub(crate) fn check(cfg: &PipelineConfig) -> Result<(), String> {
             return Err(format!("`{key}` = {v}: must be a finite number ≥ 0"));
         }
     }
-    for (key, lo, hi) in RANGES {
-        if let Some((_, v)) = leaves.iter().find(|(k, _)| k == key) {
-            if !(*lo..=*hi).contains(v) {
-                let range = match (*lo, *hi) {
-                    (lo, f64::MAX) if lo == f64::MIN_POSITIVE => "> 0".to_string(),
-                    (lo, f64::MAX) => format!("≥ {lo}"),
-                    (lo, hi) => format!("in [{lo}, {hi}]"),
-                };
-                return Err(format!("`{key}` = {v}: must be {range}"));
-            }
+    for (key, v) in &leaves {
+        // The items' own tracking and mapping options have the ranges of the main ones.
+        let main = NESTED.iter().find_map(|(prefix, main)| {
+            key.strip_prefix(prefix).map(|rest| format!("{main}{rest}"))
+        });
+        let Some((_, lo, hi)) = RANGES
+            .iter()
+            .find(|(k, _, _)| *k == key.as_str() || main.as_deref() == Some(*k))
+        else {
+            continue;
+        };
+        if !(*lo..=*hi).contains(v) {
+            let range = match (*lo, *hi) {
+                (lo, f64::MAX) if lo == f64::MIN_POSITIVE => "> 0".to_string(),
+                (lo, f64::MAX) => format!("≥ {lo}"),
+                (lo, hi) => format!("in [{lo}, {hi}]"),
+            };
+            return Err(format!("`{key}` = {v}: must be {range}"));
         }
     }
     Ok(())

@@ -28,14 +28,16 @@ mod error;
 mod masks_out;
 mod output;
 mod pipeline;
+mod precomputed_flow;
 mod recovery;
 mod run;
 
 pub use backend::Backend;
-pub use config::{PerceptionConfig, PipelineConfig, Resolution};
+pub use config::{ItemsConfig, PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
 pub use output::{prepare_out_dir, write_config, write_results};
 pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
+pub use precomputed_flow::PrecomputedFlow;
 pub use recovery::{Blackout, RecoveryConfig};
 pub use run::{
     ATE_CONVENTION, AteSummary, BadFramePolicy, BlackoutFrame, FrameOutcome, FrameProgress,

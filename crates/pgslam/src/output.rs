@@ -1,5 +1,6 @@
-//! The result files of a run: `trajectory.txt` (TUM), `map.ply` (3DGS layout), `summary.json`
-//! and the resolved `config.toml`.
+//! The result files of a run: `trajectory.txt` (TUM), `map.ply` (3DGS layout), `summary.json`,
+//! the resolved `config.toml`, and per rigid item `objects/<id>.txt` (TUM, `world_from_item`
+//! in the frame of `trajectory.txt`) and `objects/<id>.ply` (its Gaussians at its last pose).
 //!
 //! While a run goes ([`RunFolder`]) `trajectory.txt` gains each frame's pose as estimated
 //! online, flushed, and `summary.json` says `running`; when the run ends the trajectory is
@@ -14,12 +15,13 @@ use crate::{Error, Pipeline, PipelineConfig, Result, Run, RunSummary};
 
 /// What a run writes into its folder (files and the `--save-masks` folder); `NAME.tmp` of
 /// each may be left by a run that was killed.
-const RUN_ENTRIES: [&str; 6] = [
+const RUN_ENTRIES: [&str; 7] = [
     "config.toml",
     "summary.json",
     "trajectory.txt",
     "map.ply",
     "masks",
+    "objects",
     crate::checkpoint::FILE,
 ];
 
@@ -106,8 +108,37 @@ fn write_files(dir: &Path, pipeline: &Pipeline, summary: &RunSummary) -> Result<
             splat_core::ply::PlyLayout::Standard,
         )?)
     })?;
+    write_items(dir, pipeline)?;
     // The summary last: once it says the run ended, the other files are there.
     write_summary(dir, summary)
+}
+
+/// `objects/<id>.txt` and `objects/<id>.ply` of every rigid item (none: no folder).
+fn write_items(dir: &Path, pipeline: &Pipeline) -> Result<()> {
+    if pipeline.items().is_empty() {
+        return Ok(());
+    }
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).map_err(io_error(&objects))?;
+    for item in pipeline.items() {
+        let mut trajectory = datasets::Trajectory::default();
+        for &(t, pose) in &item.trajectory {
+            trajectory.push(t, pose);
+        }
+        write_atomic(&objects.join(format!("{}.txt", item.id)), |tmp| {
+            Ok(trajectory.write_tum(tmp)?)
+        })?;
+        let mut cloud = item.cloud().clone();
+        mapping_bg::transform_cloud(&mut cloud, &item.world_from_item());
+        write_atomic(&objects.join(format!("{}.ply", item.id)), |tmp| {
+            Ok(splat_core::ply::write_ply(
+                tmp,
+                &cloud,
+                splat_core::ply::PlyLayout::Standard,
+            )?)
+        })?;
+    }
+    Ok(())
 }
 
 /// Makes `dir` ready for a new run's results. A missing or empty folder is fine. A folder that

@@ -13,7 +13,7 @@ use perception::{
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::{CameraTracker, FlowTerm, PreviousView, ResidualTerm};
 
-use crate::{Blackout, PipelineConfig, Resolution, Result};
+use crate::{Blackout, PipelineConfig, PrecomputedFlow, Resolution, Result};
 
 /// Milliseconds spent per stage, summed over the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -30,6 +30,9 @@ pub struct StageTimes {
     /// Optical flow and its constraint's setup (`[tracking.flow]`).
     #[serde(default)]
     pub flow_ms: f64,
+    /// Rigid items (`[items]`): their flow, motion segmentation and maps.
+    #[serde(default)]
+    pub items_ms: f64,
 }
 
 /// What happened to one frame.
@@ -92,8 +95,20 @@ pub(crate) struct PipelineState {
     failures_in_a_row: usize,
     /// Depth-blackout frames since the last pose: the next frame is relocalised.
     gap: usize,
-    /// The last tracked frame and its pose, the first image of the next optical flow.
-    previous: Option<(Frame, Pose)>,
+    /// The last tracked frame, its pose and its people, the first image of the next optical
+    /// flow.
+    previous: Option<Previous>,
+    /// The rigid items (§IV-B).
+    items: mapping_fg::Items,
+}
+
+/// The last tracked frame, as the next frame's flow and item motion need it.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+struct Previous {
+    frame: Frame,
+    pose: Pose,
+    /// Its people (dilated): never rigid items.
+    people: Option<Mask>,
 }
 
 /// `Trajectory` (of `datasets`, which has no serde) as its two lists.
@@ -120,6 +135,8 @@ pub struct Pipeline {
     precomputed: Option<PrecomputedMasks>,
     /// The person detector, when `[perception] network` is on.
     persons: Option<PersonDetector>,
+    /// Offline optical flow for the items (`pgslam run --flow DIR`) instead of DIS.
+    precomputed_flow: Option<PrecomputedFlow>,
     state: PipelineState,
     /// Time per stage.
     pub times: StageTimes,
@@ -153,6 +170,7 @@ impl Pipeline {
             raster,
             precomputed: None,
             persons,
+            precomputed_flow: None,
             state: PipelineState {
                 tracker: CameraTracker::new(config.tracking),
                 background: BackgroundMap::new(),
@@ -164,6 +182,7 @@ impl Pipeline {
                 failures_in_a_row: 0,
                 gap: 0,
                 previous: None,
+                items: mapping_fg::Items::new(),
             },
             config,
             times: StageTimes::default(),
@@ -176,6 +195,19 @@ impl Pipeline {
     pub fn with_precomputed_masks(mut self, masks: PrecomputedMasks) -> Self {
         self.precomputed = Some(masks);
         self
+    }
+
+    /// Gives the items exact or offline optical flow (`pgslam run --flow DIR`, the `flow/`
+    /// folder the synthetic sequences carry) in place of DIS. A frame without its flow file is
+    /// an error, not a silent switch to DIS.
+    pub fn with_precomputed_flow(mut self, flow: PrecomputedFlow) -> Self {
+        self.precomputed_flow = Some(flow);
+        self
+    }
+
+    /// The rigid items found so far (lost ones included).
+    pub fn items(&self) -> &[mapping_fg::ItemMap] {
+        self.state.items.items()
     }
 
     /// The instances seen in the latest detection, with their stable ids (masks at the
@@ -220,9 +252,11 @@ impl Pipeline {
         let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
+        let items = self.map_items(&frame, &track.pose, people.as_ref())?;
         let dynamic = union_of([
             people.as_ref(),
             self.detect_dynamic(&frame, &track.pose)?.as_ref(),
+            items.as_ref(),
         ])?;
         if let Some(d) = &dynamic
             && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
@@ -248,9 +282,12 @@ impl Pipeline {
             ),
             _ => 0,
         };
-        if self.config.tracking.flow.enabled {
-            self.state.previous =
-                (track.ok && blackout.is_none()).then(|| (frame.clone(), track.pose));
+        if self.config.tracking.flow.enabled || self.config.items.enabled {
+            self.state.previous = (track.ok && blackout.is_none()).then(|| Previous {
+                frame: frame.clone(),
+                pose: track.pose,
+                people: people.clone(),
+            });
         }
         let observation = match &dynamic {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
@@ -318,6 +355,83 @@ impl Pipeline {
         let mask = union_of([precomputed.as_ref(), geometric.as_ref()])?;
         self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(mask)
+    }
+
+    /// Rigid items (§IV-B) between the last tracked frame and `frame` at its stage-1 `pose`:
+    /// motion segmentation of the last frame (its people excluded), the items' step to
+    /// `frame`, then the pixels the items cover in `frame` (with the precomputed margin);
+    /// `None` when `[items]` is off.
+    fn map_items(
+        &mut self,
+        frame: &Frame,
+        pose: &Pose,
+        people: Option<&Mask>,
+    ) -> Result<Option<Mask>> {
+        let cfg = self.config.items;
+        if !cfg.enabled {
+            return Ok(None);
+        }
+        let t = Instant::now();
+        let k = frame.intrinsics;
+        if let Some(prev) = &self.state.previous {
+            let flow = match &self.precomputed_flow {
+                Some(p) => p.flow(prev.frame.timestamp_s, (k.width, k.height))?,
+                None => flow::forward_backward(
+                    &flow::Dis::new(flow::Preset::Medium),
+                    &prev.frame.rgb,
+                    &frame.rgb,
+                    &flow::ConsistencyConfig::default(),
+                )?,
+            };
+            let raster = self.raster.as_mut();
+            let tracked: Vec<Mask> = self
+                .state
+                .items
+                .masks(raster, k, &prev.pose, Some(&prev.frame.depth), &cfg.map)?
+                .into_iter()
+                .map(|(_, m)| m)
+                .collect();
+            let instances = perception::motion::segment_items(
+                &flow,
+                &prev.frame.depth,
+                &k,
+                &(pose.inverse() * prev.pose),
+                prev.people.as_ref(),
+                &tracked,
+                &cfg.motion,
+            )?;
+            let masks: Vec<Mask> = instances.into_iter().map(|i| i.mask).collect();
+            // Frame t's dynamic pixels (the geometric check's disagreement with the
+            // background, people, items): where a new item may begin.
+            let unexplained = self
+                .state
+                .dynamic
+                .as_ref()
+                .filter(|d| d.size() == prev.frame.depth.size());
+            let views = mapping_fg::Views {
+                before: (&prev.frame, prev.pose),
+                after: (frame, *pose),
+            };
+            self.state
+                .items
+                .update(raster, &views, &flow, &masks, unexplained, &cfg.map)?;
+        }
+        let now = self
+            .state
+            .items
+            .masks(self.raster.as_mut(), k, pose, None, &cfg.map)?;
+        let (w, h) = frame.depth.size();
+        let mut mask = perception::union(now.iter().map(|(_, m)| m), w, h)?;
+        if let Some(p) = people {
+            // A person carrying or touching an item is the person's.
+            for (m, &p) in mask.as_mut_slice().iter_mut().zip(p.as_slice()) {
+                *m &= !p;
+            }
+        }
+        let mask =
+            perception::geometric::dilate(&mask, self.config.perception.precomputed_margin_px);
+        self.times.items_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(Some(mask))
     }
 
     /// The network-free check against the background rendered at `pose`.
@@ -560,6 +674,13 @@ impl Pipeline {
         let t = Instant::now();
         let dynamic = union_of([people.as_ref(), self.precomputed_mask(&frame)?.as_ref()])?;
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
+        if self.config.tracking.flow.enabled || self.config.items.enabled {
+            self.state.previous = Some(Previous {
+                frame: frame.clone(),
+                pose,
+                people: people.clone(),
+            });
+        }
         let observation = match &dynamic {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
@@ -669,7 +790,12 @@ fn flow_term(
     frame: &Frame,
     model: &GaussianCloud,
 ) -> Result<Option<FlowTerm>> {
-    let Some((prev, prev_pose)) = state.previous.as_ref().filter(|_| cfg.enabled) else {
+    let Some(Previous {
+        frame: prev,
+        pose: prev_pose,
+        ..
+    }) = state.previous.as_ref().filter(|_| cfg.enabled)
+    else {
         return Ok(None);
     };
     let observed = flow::Dis::new(flow::Preset::Medium).flow(&prev.rgb, &frame.rgb)?;

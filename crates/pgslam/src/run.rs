@@ -173,6 +173,9 @@ pub struct StageMs {
     /// Optical flow for the flow constraint (`[tracking.flow]`).
     #[serde(default)]
     pub flow: f64,
+    /// Rigid items (`[items]`): their flow, motion segmentation and maps.
+    #[serde(default)]
+    pub items: f64,
 }
 
 /// One closed loop.
@@ -228,6 +231,9 @@ pub struct RunSummary {
     pub peak_rss_mib: Option<f64>,
     /// Gaussians in the background map.
     pub gaussians: usize,
+    /// Rigid items found (`objects/<id>.txt`).
+    #[serde(default)]
+    pub items: usize,
     /// Local maps.
     pub local_maps: usize,
     /// Loops closed.
@@ -601,7 +607,9 @@ impl Tally {
                 masks: pipeline.times.masks_ms,
                 mapping: pipeline.times.mapping_ms,
                 flow: pipeline.times.flow_ms,
+                items: pipeline.times.items_ms,
             },
+            items: pipeline.items().len(),
             peak_rss_mib: peak_rss_mib(),
             gaussians: pipeline.local_maps().map(|m| m.cloud.len()).sum(),
             local_maps: pipeline.local_maps().count(),

@@ -55,6 +55,18 @@ impl Intrinsics {
         })
     }
 
+    /// The intrinsics of the `w × h` window at `(x0, y0)`: the same camera, its principal point
+    /// moved into the window.
+    pub fn cropped(&self, x0: u32, y0: u32, w: u32, h: u32) -> Self {
+        Self {
+            cx: self.cx - x0 as f32,
+            cy: self.cy - y0 as f32,
+            width: w,
+            height: h,
+            ..*self
+        }
+    }
+
     /// Intrinsics of the image downscaled by an integer `factor` (pyramid level), where each
     /// output pixel averages a `factor × factor` block (the trailing partial block is dropped).
     ///

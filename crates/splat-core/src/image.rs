@@ -104,6 +104,30 @@ impl<T> Image<T> {
         &mut self.data[y as usize * self.width as usize + x as usize]
     }
 
+    /// The `w × h` window whose top-left pixel is `(x0, y0)`.
+    ///
+    /// # Panics
+    /// If the window does not lie inside the image.
+    pub fn crop(&self, x0: u32, y0: u32, w: u32, h: u32) -> Self
+    where
+        T: Clone,
+    {
+        assert!(
+            x0 + w <= self.width && y0 + h <= self.height,
+            "window {w}×{h} at ({x0}, {y0}) outside a {}×{} image",
+            self.width,
+            self.height
+        );
+        let data = (y0..y0 + h)
+            .flat_map(|y| self.row(y)[x0 as usize..(x0 + w) as usize].iter().cloned())
+            .collect();
+        Self {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
     /// Row `y` as a slice.
     pub fn row(&self, y: u32) -> &[T] {
         let w = self.width as usize;
@@ -199,6 +223,21 @@ impl Frame {
 }
 
 impl Frame {
+    /// The `w × h` window of the frame at `(x0, y0)`, with the intrinsics of that window
+    /// ([`Intrinsics::cropped`]): a region (an item's patch) renders and compares at its own
+    /// size.
+    ///
+    /// # Panics
+    /// If the window does not lie inside the frame.
+    pub fn cropped(&self, x0: u32, y0: u32, w: u32, h: u32) -> Frame {
+        Frame {
+            timestamp_s: self.timestamp_s,
+            rgb: self.rgb.crop(x0, y0, w, h),
+            depth: self.depth.crop(x0, y0, w, h),
+            intrinsics: self.intrinsics.cropped(x0, y0, w, h),
+        }
+    }
+
     /// The frame at 1/`factor` resolution (pyramids, `--resolution half`): colour averaged
     /// over `factor × factor` blocks, depth averaged over the block's valid pixels (invalid when
     /// fewer than half are valid, so no depth is invented at holes), intrinsics via

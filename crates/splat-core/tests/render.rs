@@ -385,3 +385,39 @@ fn top_k_lists_the_heaviest_blend_weights() {
         assert_eq!(a, b);
     }
 }
+
+#[test]
+fn a_window_renders_as_the_window_of_the_full_image() {
+    let cam = camera(64, 48);
+    let (x0, y0, w, h) = (13, 7, 30, 21);
+    let window = Camera {
+        intrinsics: cam.intrinsics.cropped(x0, y0, w, h),
+        ..cam
+    };
+    // Splats centred inside the window (as an item's window holds the item): the Jacobian
+    // clamp at 1.3× the field of view, which depends on the image's extent, touches none.
+    let mut cloud = random_cloud(400, 11);
+    let inside: Vec<bool> = cloud
+        .means
+        .iter()
+        .map(|m| {
+            let p = window.intrinsics.project(*m);
+            p.x >= 0.0 && p.y >= 0.0 && p.x < w as f32 && p.y < h as f32
+        })
+        .collect();
+    cloud.retain(&inside);
+    assert!(cloud.len() > 40, "{}", cloud.len());
+    let full = render(&cloud, &cam, &RenderOptions::default()).unwrap();
+    let part = render(&cloud, &window, &RenderOptions::default()).unwrap();
+    assert_eq!(part.color.size(), (w, h));
+    let crop = full.color.crop(x0, y0, w, h);
+    let depth = full.depth.crop(x0, y0, w, h);
+    let mut worst = 0.0f32;
+    for (a, b) in part.color.as_slice().iter().zip(crop.as_slice()) {
+        worst = (0..3).fold(worst, |m, c| m.max((a[c] - b[c]).abs()));
+    }
+    for (a, b) in part.depth.as_slice().iter().zip(depth.as_slice()) {
+        worst = worst.max((a - b).abs());
+    }
+    assert!(worst < 1e-5, "{worst}");
+}

@@ -1,0 +1,588 @@
+//! One rigid item's map (§IV-B): Gaussians in the item's frame, its `world_from_item` pose per
+//! frame, and the step from t to t+1 — ΔM from flow + depth + SVD, refined photometrically,
+//! new surface added, appearance refined over the two views.
+
+use glam::DVec3;
+use mapping_bg::{Keyframe, LocalMap, MappingConfig, Observation, densify};
+use splat_core::optim::GroupRates;
+use splat_core::{Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, RenderOptions};
+use tracking::{CameraTracker, TrackingConfig};
+
+use super::anchors::{self, Anchor};
+use super::motion::inliers;
+use super::window::Window;
+use super::{MotionEstimate, RansacConfig, estimate_motion, flow_matches};
+use crate::Result;
+
+/// Rigid-item options (TOML `[items]`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ItemConfig {
+    /// The RANSAC of the SVD motion (`[items.ransac]`).
+    pub ransac: RansacConfig,
+    /// A motion needs at least this many inlier matches; with fewer the item is missed.
+    pub min_matches: usize,
+    /// Flow below this confidence gives no match (0 where forward–backward fails).
+    pub min_confidence: f32,
+    /// Matches are taken every `match_stride`-th pixel (x and y).
+    pub match_stride: u32,
+    /// An instance of fewer pixels begins no item.
+    pub min_pixels: usize,
+    /// … nor one whose first motion explains fewer than this fraction of its matches.
+    pub min_inlier_ratio: f64,
+    /// Refine ΔM photometrically against the item's Gaussians (eq. 9's pose part). Off by
+    /// default: on the synthetic `moving_box` it made the box's frame-to-frame error larger
+    /// (docs/items.md).
+    pub refine_pose: bool,
+    /// The photometric refinement is rejected when it moves ΔM further than this from the
+    /// SVD estimate (m): it then slid off the item.
+    pub max_refinement_m: f64,
+    /// Tracking options of the photometric refinement (`[items.tracking]`).
+    pub tracking: TrackingConfig,
+    /// The item's map: densification, appearance refinement over the two views
+    /// (`[items.mapping]`; centres frozen by default, as eq. 10).
+    pub mapping: MappingConfig,
+    /// A pixel belongs to the item where its rendered alpha exceeds this …
+    pub mask_alpha: f32,
+    /// … and the observed depth is within this of the rendered one (m), when there is depth.
+    pub mask_depth_m: f32,
+    /// A frame-to-frame motion below this translation (m) …
+    pub still_translation_m: f64,
+    /// … and this rotation (degrees) counts as still. An item is only born moving.
+    pub still_rotation_deg: f64,
+    /// An item missed this many frames in a row is lost: kept, no longer updated or masked.
+    pub lost_after: usize,
+    /// At most this many items are tracked at once.
+    pub max_items: usize,
+}
+
+impl Default for ItemConfig {
+    fn default() -> Self {
+        let mapping = MappingConfig {
+            iterations: 10,
+            // The two views t and t+1 of eq. 10.
+            window: 2,
+            rates: GroupRates {
+                // Centres at t are frozen (eq. 10): the motion alone moves the item. A rate of
+                // 0 rather than `None`, which a TOML file cannot state (the resolved config
+                // must read back as it was).
+                means: Some(0.0),
+                ..MappingConfig::default().rates
+            },
+            densify: densify::DensifyConfig {
+                stride: 2,
+                ..Default::default()
+            },
+            ..MappingConfig::default()
+        };
+        Self {
+            ransac: RansacConfig::default(),
+            min_matches: 30,
+            min_confidence: 0.5,
+            match_stride: 2,
+            min_pixels: 300,
+            min_inlier_ratio: 0.7,
+            refine_pose: false,
+            max_refinement_m: 0.05,
+            tracking: TrackingConfig::default(),
+            mapping,
+            mask_alpha: 0.5,
+            mask_depth_m: 0.1,
+            still_translation_m: 0.003,
+            still_rotation_deg: 0.3,
+            lost_after: 15,
+            max_items: 8,
+        }
+    }
+}
+
+/// Two consecutive frames with their cameras (`world_from_camera`).
+#[derive(Clone, Copy, Debug)]
+pub struct Views<'a> {
+    /// Frame t and its camera.
+    pub before: (&'a Frame, Pose),
+    /// Frame t+1 and its camera.
+    pub after: (&'a Frame, Pose),
+}
+
+/// A rigid item: Gaussians in its own frame, moved by `world_from_item`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct ItemMap {
+    /// Stable id (1, 2, … in order of birth).
+    pub id: u32,
+    /// Gaussians in the item frame; keyframes are the latest views with `item_from_camera`.
+    map: LocalMap,
+    /// `(timestamp, world_from_item)` of every frame the item was estimated in.
+    pub trajectory: Vec<(f64, Pose)>,
+    /// Frames in a row whose motion was still.
+    pub still_frames: usize,
+    /// Frames in a row the item was missed.
+    pub missing: usize,
+    /// Item-frame points followed by the flow, whose SVD gives each frame's pose.
+    anchors: Vec<Anchor>,
+}
+
+impl ItemMap {
+    /// An item born from `mask`'s pixels of frame `view.0` (camera `view.1`): the item frame
+    /// sits at their centroid with the world's axes; its Gaussians are back-projected and
+    /// optimised with L_P + L_D on the item's patch. `None` when the mask has no depth.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn new(
+        raster: &mut dyn Rasterizer,
+        id: u32,
+        (frame, camera): (&Frame, Pose),
+        mask: &Mask,
+        cfg: &ItemConfig,
+    ) -> Result<Option<Self>> {
+        let k = frame.intrinsics;
+        let mut sum = DVec3::ZERO;
+        let mut n = 0usize;
+        for (i, (&d, &m)) in frame
+            .depth
+            .as_slice()
+            .iter()
+            .zip(mask.as_slice())
+            .enumerate()
+        {
+            if m && d > 0.0 {
+                let p = glam::Vec2::new((i as u32 % k.width) as f32, (i as u32 / k.width) as f32);
+                sum += camera.transform_point(k.unproject(p, d).as_dvec3());
+                n += 1;
+            }
+        }
+        let Some(window) = Window::around_mask(mask).filter(|_| n > 0) else {
+            return Ok(None);
+        };
+        let world_from_item = Pose {
+            translation: sum / n as f64,
+            ..Pose::IDENTITY
+        };
+        let item_from_camera = world_from_item.inverse() * camera;
+        let observation = Observation::masked(window.frame(frame), window.crop(mask));
+        let mut map = LocalMap::new(id, observation, item_from_camera, &cfg.mapping);
+        map.optimize(raster, &cfg.mapping)?;
+        Ok(Some(Self {
+            id,
+            map,
+            trajectory: vec![(frame.timestamp_s, world_from_item)],
+            still_frames: 0,
+            missing: 0,
+            anchors: anchors::seed(frame, mask, &item_from_camera, cfg.match_stride),
+        }))
+    }
+
+    /// The latest `world_from_item`.
+    pub fn world_from_item(&self) -> Pose {
+        self.trajectory.last().expect("born with a pose").1
+    }
+
+    /// The Gaussians in the item frame.
+    pub fn cloud(&self) -> &splat_core::GaussianCloud {
+        &self.map.cloud
+    }
+
+    /// Whether the item was missed for `cfg.lost_after` frames: it is kept but not updated.
+    pub fn is_lost(&self, cfg: &ItemConfig) -> bool {
+        self.missing >= cfg.lost_after
+    }
+
+    /// Pixels the item covers seen by `camera` at its latest pose: rendered alpha above
+    /// `mask_alpha`, and, where `depth` is given and valid, observed depth within
+    /// `mask_depth_m` of the rendered depth (so what stands in front of the item is not it).
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn mask(
+        &self,
+        raster: &mut dyn Rasterizer,
+        k: Intrinsics,
+        camera: &Pose,
+        depth: Option<&splat_core::DepthImage>,
+        cfg: &ItemConfig,
+    ) -> Result<Mask> {
+        Ok(
+            match self.windowed_mask(raster, k, &self.item_from(camera), depth, cfg)? {
+                Some((window, seen)) => window.paste(&seen, k.width, k.height),
+                None => Image::new(k.width, k.height, false),
+            },
+        )
+    }
+
+    /// The item's window of a `k`-sized frame seen from `item_from_camera` and its mask
+    /// there (see [`Self::mask`]); `None` when the item is out of view.
+    fn windowed_mask(
+        &self,
+        raster: &mut dyn Rasterizer,
+        k: Intrinsics,
+        item_from_camera: &Pose,
+        depth: Option<&splat_core::DepthImage>,
+        cfg: &ItemConfig,
+    ) -> Result<Option<(Window, Mask)>> {
+        let Some(window) = Window::around_cloud(&self.map.cloud, item_from_camera, &k) else {
+            return Ok(None);
+        };
+        let depth = depth.map(|d| window.crop(d));
+        let seen = render_mask(
+            raster,
+            &self.map.cloud,
+            window.intrinsics(&k),
+            item_from_camera,
+            depth.as_ref(),
+            cfg,
+        )?;
+        Ok(Some((window, seen)))
+    }
+
+    fn item_from(&self, camera: &Pose) -> Pose {
+        self.world_from_item().inverse() * *camera
+    }
+
+    /// The motion ΔM from t to t+1 of the item's pixels `mask` in frame t, from `flow`
+    /// (t → t+1) and both depths; `None` with fewer than `min_matches` inliers.
+    ///
+    /// # Errors
+    /// Inputs of different sizes.
+    pub fn motion(
+        views: &Views<'_>,
+        flow: &flow::FlowField,
+        mask: &Mask,
+        cfg: &ItemConfig,
+    ) -> Result<Option<MotionEstimate>> {
+        let ((f0, c0), (f1, c1)) = (views.before, views.after);
+        let (before, after) = flow_matches(
+            flow,
+            mask,
+            (&f0.depth, &f1.depth),
+            &f0.intrinsics,
+            (&c0, &c1),
+            cfg.min_confidence,
+            cfg.match_stride,
+        )?;
+        if before.len() < cfg.min_matches {
+            return Ok(None);
+        }
+        let Ok(m) = estimate_motion(&before, &after, &cfg.ransac) else {
+            return Ok(None);
+        };
+        Ok((m.inliers >= cfg.min_matches).then_some(m))
+    }
+
+    /// Whether a frame-to-frame motion is still by the thresholds of `cfg`.
+    pub fn is_still(delta: &Pose, cfg: &ItemConfig) -> bool {
+        delta.translation.length() < cfg.still_translation_m
+            && delta.angle_rad().to_degrees() < cfg.still_rotation_deg
+    }
+
+    /// One step t → t+1 given the item's pixels `mask` in frame t:
+    /// 1. new surface in frame t (its new-observation mask within `mask`) gets Gaussians and
+    ///    anchors (all of `mask` gets new anchors when too few are left);
+    /// 2. the anchors move to t+1 with the flow and `world_from_item` at t+1 is their SVD fit
+    ///    in RANSAC (outlier anchors dropped), or the item is missed;
+    /// 3. with `refine_pose`, that pose is refined by Gauss–Newton on appearance and depth
+    ///    against the item's Gaussians (the tracker, run on the item as if the camera moved
+    ///    around it);
+    /// 4. the appearance is refined over the two views with the centres frozen (eq. 10).
+    ///
+    /// Every view is the item's window of the frame. Returns the motion ΔM (t → t+1) when
+    /// the item was found.
+    ///
+    /// # Errors
+    /// A render error, or inputs of different sizes.
+    pub fn step(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        views: &Views<'_>,
+        flow: &flow::FlowField,
+        mask: &Mask,
+        cfg: &ItemConfig,
+    ) -> Result<Option<MotionEstimate>> {
+        let ((f0, c0), (f1, c1)) = (views.before, views.after);
+        let before = self.item_from(&c0);
+        // The view at t with the segmentation's mask replaces the rendered one kept from the
+        // last step; its new surface is added first. Views are the item's windows.
+        self.map
+            .keyframes
+            .retain(|kf| kf.frame.timestamp_s < f0.timestamp_s);
+        if let Some(window) = Window::around_mask(mask) {
+            let (f0, mask) = (window.frame(f0), window.crop(mask));
+            let fresh = densify::new_observation_mask(
+                raster,
+                &self.map.cloud,
+                &f0,
+                &before,
+                &cfg.mapping.densify,
+            )?;
+            let fresh = intersect(&fresh, &mask);
+            self.map.add_gaussians(&f0, &before, &fresh, &cfg.mapping);
+            // New surface gets anchors too; too few left (occlusion, flow failures) and the
+            // anchors start over from this view.
+            let (w, h) = (
+                views.before.0.intrinsics.width,
+                views.before.0.intrinsics.height,
+            );
+            let new = if self.anchors.len() < 4 * cfg.min_matches {
+                self.anchors.clear();
+                window.paste(&mask, w, h)
+            } else {
+                window.paste(&fresh, w, h)
+            };
+            let seeded = anchors::seed(views.before.0, &new, &before, cfg.match_stride);
+            self.anchors.extend(seeded);
+            self.push_view(&f0, before, mask);
+        }
+        let Some(motion) = self.follow_anchors(views, flow, cfg) else {
+            self.anchors.clear();
+            self.missing += 1;
+            return Ok(None);
+        };
+        let predicted = motion.delta;
+        let mut world_from_item = predicted;
+        let k = f1.intrinsics;
+        if cfg.refine_pose {
+            let start = predicted.inverse() * c1;
+            if let Some((window, observed)) =
+                self.windowed_mask(raster, k, &start, Some(&f1.depth), cfg)?
+            {
+                let target = Observation::masked(window.frame(f1), observed).frame;
+                let mut tracker = CameraTracker::new(cfg.tracking);
+                let r = tracker.track(raster, &self.map.cloud, &target, start)?;
+                let refined = c1 * r.pose.inverse();
+                let near =
+                    (refined.translation - predicted.translation).length() <= cfg.max_refinement_m;
+                if r.ok && near {
+                    world_from_item = refined;
+                }
+            }
+        }
+        let after = world_from_item.inverse() * c1;
+        if let Some((window, seen)) = self.windowed_mask(raster, k, &after, Some(&f1.depth), cfg)? {
+            self.push_view(&window.frame(f1), after, seen);
+        }
+        self.map.optimize(raster, &cfg.mapping)?;
+        let delta = world_from_item * self.world_from_item().inverse();
+        let motion = MotionEstimate { delta, ..motion };
+        self.still_frames = if Self::is_still(&delta, cfg) {
+            self.still_frames + 1
+        } else {
+            0
+        };
+        self.missing = 0;
+        self.trajectory.push((f1.timestamp_s, world_from_item));
+        Ok(Some(motion))
+    }
+
+    /// The appearance loss (L_P + L_D, eq. 10) summed over the views the item keeps (t and
+    /// t+1 after a step), each on the item's pixels.
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn two_view_loss(&self, raster: &mut dyn Rasterizer, cfg: &ItemConfig) -> Result<f64> {
+        let mut sum = 0.0;
+        for kf in &self.map.keyframes {
+            let cam = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
+            let out = raster.render(&self.map.cloud, &cam, &RenderOptions::default())?;
+            let loss = splat_core::loss::appearance(
+                &out.color,
+                &out.depth,
+                &kf.frame.rgb,
+                &kf.frame.depth,
+                cfg.mapping.weights,
+                kf.static_mask.as_ref(),
+            )?;
+            sum += loss.value;
+        }
+        Ok(sum)
+    }
+
+    /// Moves the anchors to frame t+1 by the flow and fits `world_from_item` at t+1 to them
+    /// (SVD in RANSAC); outlier anchors are dropped. The estimate's `delta` is then the pose
+    /// itself. `None` with fewer than `min_matches` inliers.
+    fn follow_anchors(
+        &mut self,
+        views: &Views<'_>,
+        flow: &flow::FlowField,
+        cfg: &ItemConfig,
+    ) -> Option<MotionEstimate> {
+        let (f1, c1) = views.after;
+        anchors::follow(&mut self.anchors, flow, cfg.min_confidence);
+        let (index, points, world) =
+            anchors::matches(&self.anchors, &f1.depth, &f1.intrinsics, &c1);
+        if points.len() < cfg.min_matches {
+            return None;
+        }
+        let fit = estimate_motion(&points, &world, &cfg.ransac).ok()?;
+        if fit.inliers < cfg.min_matches {
+            return None;
+        }
+        let keep = inliers(&fit.delta, &points, &world, cfg.ransac.inlier_m);
+        self.anchors = keep.iter().map(|&j| self.anchors[index[j]]).collect();
+        Some(fit)
+    }
+
+    /// Keeps the view as the newest of the (at most `window`) views the appearance is refined
+    /// over.
+    fn push_view(&mut self, frame: &Frame, item_from_camera: Pose, mask: Mask) {
+        let observation = Observation::masked(frame.clone(), mask);
+        self.map.keyframes.push(Keyframe {
+            pose: item_from_camera,
+            frame: observation.frame,
+            static_mask: observation.static_mask,
+        });
+        let excess = self.map.keyframes.len().saturating_sub(2);
+        self.map.keyframes.drain(..excess);
+    }
+}
+
+/// The pixels a cloud (item frame) covers seen from `item_from_camera` (see [`ItemMap::mask`]).
+fn render_mask(
+    raster: &mut dyn Rasterizer,
+    cloud: &splat_core::GaussianCloud,
+    k: Intrinsics,
+    item_from_camera: &Pose,
+    depth: Option<&splat_core::DepthImage>,
+    cfg: &ItemConfig,
+) -> Result<Mask> {
+    let out = raster.render(
+        cloud,
+        &Camera::from_world_pose(k, *item_from_camera),
+        &RenderOptions::default(),
+    )?;
+    let rendered = out.normalized_depth(cfg.mask_alpha);
+    let data = (0..(k.width * k.height) as usize)
+        .map(|i| {
+            let r = rendered.as_slice()[i];
+            let near = depth.is_none_or(|d| {
+                let d = d.as_slice()[i];
+                !(d > 0.0) || (d - r).abs() <= cfg.mask_depth_m
+            });
+            out.alpha.as_slice()[i] > cfg.mask_alpha && near
+        })
+        .collect();
+    Ok(Image::from_vec(k.width, k.height, data).expect("frame-sized"))
+}
+
+fn intersect(a: &Mask, b: &Mask) -> Mask {
+    let (w, h) = a.size();
+    let data = a
+        .as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .map(|(&a, &b)| a && b)
+        .collect();
+    Image::from_vec(w, h, data).expect("same size")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rigid::test_scene::{Pair, pair, views};
+    use splat_core::CpuRasterizer;
+
+    #[test]
+    fn a_step_follows_the_box_with_exact_flow() {
+        let p = pair(1.0, 1.0 / 30.0);
+        let cfg = ItemConfig::default();
+        let mut raster = CpuRasterizer;
+        let mut item = born(&p, &cfg);
+        let m = item
+            .step(&mut raster, &views(&p), &p.flow, &p.masks[0], &cfg)
+            .unwrap()
+            .expect("the box is found");
+        assert!(m.inliers > 100, "{m:?}");
+        // At the item (its first view's centroid), not at the world origin, where a rotation
+        // error has a lever arm.
+        let c = item.trajectory[0].1.translation;
+        let at_item = (m.delta.transform_point(c) - p.truth.transform_point(c)).length();
+        assert!(at_item < 1e-3, "{at_item} m");
+        let err = m.delta.inverse() * p.truth;
+        assert!(err.angle_rad().to_degrees() < 0.1, "{:?}", err);
+        assert!(!ItemMap::is_still(&p.truth, &cfg), "the box moves");
+        // The mask at t+1 at the new pose covers the box's true pixels.
+        let (hit, seen, truth) = coverage(&item, &p, 1);
+        assert!(hit as f64 > 0.85 * truth as f64, "{hit} of {truth}");
+        assert!((seen as f64) < 1.15 * truth as f64);
+    }
+
+    #[test]
+    fn the_two_view_refinement_lowers_the_loss() {
+        let p = pair(2.0, 1.0 / 30.0);
+        let mut raster = CpuRasterizer;
+        let frozen = ItemConfig {
+            mapping: MappingConfig {
+                iterations: 0,
+                ..ItemConfig::default().mapping
+            },
+            ..ItemConfig::default()
+        };
+        let refined = ItemConfig::default();
+        let mut losses = Vec::new();
+        for cfg in [frozen, refined] {
+            let mut item = born(&p, &cfg);
+            item.step(&mut raster, &views(&p), &p.flow, &p.masks[0], &cfg)
+                .unwrap()
+                .unwrap();
+            losses.push(item.two_view_loss(&mut raster, &cfg).unwrap());
+        }
+        assert!(losses[1] < 0.9 * losses[0], "{losses:?}");
+    }
+
+    #[test]
+    fn a_still_item_stays_an_item() {
+        // The same frame twice: the box does not move between them.
+        let p = pair(1.0, 0.0);
+        let cfg = ItemConfig::default();
+        let mut raster = CpuRasterizer;
+        let mut item = born(&p, &cfg);
+        for _ in 0..3 {
+            let m = item
+                .step(&mut raster, &views(&p), &p.flow, &p.masks[0], &cfg)
+                .unwrap()
+                .expect("found while still");
+            assert!(ItemMap::is_still(&m.delta, &cfg), "{m:?}");
+        }
+        assert_eq!(item.still_frames, 3);
+        assert!(!item.is_lost(&cfg));
+        // Still, it keeps its pixels: they stay out of the background.
+        let (hit, _, truth) = coverage(&item, &p, 0);
+        assert!(hit as f64 > 0.85 * truth as f64, "{hit} of {truth}");
+    }
+
+    /// The box's item, born from its true mask in the pair's first frame.
+    fn born(p: &Pair, cfg: &ItemConfig) -> ItemMap {
+        ItemMap::new(
+            &mut CpuRasterizer,
+            1,
+            (&p.frames[0], p.cameras[0]),
+            &p.masks[0],
+            cfg,
+        )
+        .unwrap()
+        .unwrap()
+    }
+
+    /// Of the item's mask in frame `i` at its latest pose: pixels on the box's true mask,
+    /// all its pixels, and the true mask's pixels.
+    fn coverage(item: &ItemMap, p: &Pair, i: usize) -> (usize, usize, usize) {
+        let f = &p.frames[i];
+        let seen = item
+            .mask(
+                &mut CpuRasterizer,
+                f.intrinsics,
+                &p.cameras[i],
+                Some(&f.depth),
+                &ItemConfig::default(),
+            )
+            .unwrap();
+        (
+            count(&intersect(&seen, &p.masks[i])),
+            count(&seen),
+            count(&p.masks[i]),
+        )
+    }
+
+    fn count(m: &Mask) -> usize {
+        m.as_slice().iter().filter(|&&b| b).count()
+    }
+}

@@ -1,0 +1,17 @@
+//! Rigid items (§IV-B): their motion from flow + depth + SVD (eq. 9's ΔM), the photometric
+//! refinement over two views (eq. 9–10), densification of new surface, and the run's set of
+//! items.
+
+mod anchors;
+mod item;
+mod items;
+mod matches;
+mod motion;
+#[cfg(test)]
+mod test_scene;
+mod window;
+
+pub use item::{ItemConfig, ItemMap, Views};
+pub use items::{ItemUpdate, Items};
+pub use matches::flow_matches;
+pub use motion::{MotionEstimate, RansacConfig, estimate_motion};

@@ -1,0 +1,139 @@
+//! Rigid items in the pipeline (`[items]`): a moving box is found, mapped and followed, its
+//! trajectory written to `objects/<id>.txt`; offline flow that is missing is an error.
+
+#![allow(clippy::unwrap_used)]
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+use datasets::{OpenOptions, Sequence, Trajectory};
+use eval::{AlignmentMode, Association, AteOptions, item_error, pose_alignment};
+use pgslam::{Pipeline, PipelineConfig, PrecomputedFlow, RunOptions};
+
+/// A synthetic `moving_box` sequence (seed 7, 640×480, processed at half resolution as by
+/// default) of `frames` frames, opened.
+fn moving_box(frames: usize, name: &str) -> (PathBuf, Sequence) {
+    let dir = std::env::temp_dir().join(format!("pgslam-{name}-{}", std::process::id()));
+    let synth = synthetic::SynthConfig {
+        preset: synthetic::ScenePreset::MovingBox,
+        frames,
+        ..synthetic::SynthConfig::default()
+    };
+    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    (dir, seq)
+}
+
+fn items_on() -> PipelineConfig {
+    let mut cfg = PipelineConfig::default();
+    cfg.perception.network = false;
+    cfg.items.enabled = true;
+    cfg
+}
+
+/// The reference trajectory of item `id` in a synthetic `objects.txt`.
+fn reference_item(dir: &std::path::Path, id: u32) -> Trajectory {
+    let text = std::fs::read_to_string(dir.join("objects.txt")).unwrap();
+    let mut t = Trajectory::default();
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let f: Vec<f64> = line
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
+        if f[1] as u32 == id {
+            let rotation = glam::DQuat::from_xyzw(f[5], f[6], f[7], f[8]);
+            let translation = glam::DVec3::new(f[2], f[3], f[4]);
+            t.push(
+                f[0],
+                splat_core::Pose {
+                    rotation,
+                    translation,
+                },
+            );
+        }
+    }
+    t
+}
+
+#[test]
+fn a_moving_box_is_followed_and_written_to_objects() {
+    let (dir, seq) = moving_box(40, "items-box");
+    let out = dir.join("run");
+    let pipeline = Pipeline::new(items_on())
+        .unwrap()
+        .with_precomputed_flow(PrecomputedFlow::open(&dir.join("flow")).unwrap());
+    let opts = RunOptions {
+        results: Some(out.clone()),
+        ..RunOptions::default()
+    };
+    let run = pgslam::run(pipeline, &seq, &opts, &mut |_| ControlFlow::Continue(())).unwrap();
+    assert!(run.summary.items >= 1, "{} items", run.summary.items);
+    assert!(run.summary.stage_ms.items > 0.0);
+    let opts = AteOptions {
+        alignment: AlignmentMode::Se3,
+        association: Association::Nearest,
+        max_difference_s: 0.01,
+        offset_s: 0.0,
+    };
+    let camera = pose_alignment(
+        seq.groundtruth.as_ref().unwrap(),
+        &run.pipeline.trajectory().clone(),
+        &opts,
+    )
+    .unwrap();
+    // Both items (the box, reference 1, and the ball, reference 2) are followed over the
+    // sequence; each written trajectory is scored against the reference it follows best.
+    assert_eq!(
+        run.pipeline.items().len(),
+        2,
+        "one item each, no spurious ones"
+    );
+    for item in run.pipeline.items() {
+        let written = Trajectory::read_tum(&out.join(format!("objects/{}.txt", item.id))).unwrap();
+        assert_eq!(written.len(), item.trajectory.len());
+        assert!(out.join(format!("objects/{}.ply", item.id)).is_file());
+        let (reference, e) = [1, 2]
+            .map(|r| {
+                (
+                    r,
+                    item_error(&reference_item(&dir, r), &written, &camera, &opts).unwrap(),
+                )
+            })
+            .into_iter()
+            .min_by(|a, b| a.1.translation_rmse_m.total_cmp(&b.1.translation_rmse_m))
+            .unwrap();
+        eprintln!(
+            "moving_box, 40 frames, exact flow: item {} ~ reference {reference} over {} frames: {:.2} cm, {:.2}°",
+            item.id,
+            e.pairs,
+            100.0 * e.translation_rmse_m,
+            e.rotation_rmse_deg
+        );
+        assert!(e.pairs >= 30, "{e:?}");
+        assert!(
+            e.translation_rmse_m < 0.02 && e.rotation_rmse_deg < 2.0,
+            "{e:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn missing_offline_flow_is_an_error_naming_the_file() {
+    let (dir, seq) = moving_box(3, "items-noflow");
+    let empty = dir.join("no-flow");
+    std::fs::create_dir_all(&empty).unwrap();
+    let mut p = Pipeline::new(items_on())
+        .unwrap()
+        .with_precomputed_flow(PrecomputedFlow::open(&empty).unwrap());
+    let mut frames = seq.frames();
+    p.process(frames.next().unwrap().unwrap()).unwrap();
+    // The second frame needs the flow from the first.
+    let e = p
+        .process(frames.next().unwrap().unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no-flow") && e.contains(".flo"), "{e}");
+    assert!(PrecomputedFlow::open(&dir.join("absent")).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
