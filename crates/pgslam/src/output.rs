@@ -128,8 +128,8 @@ fn write_items(dir: &Path, pipeline: &Pipeline) -> Result<()> {
         write_atomic(&objects.join(format!("{}.txt", item.id)), |tmp| {
             Ok(trajectory.write_tum(tmp)?)
         })?;
-        let mut cloud = item.cloud().clone();
-        mapping_bg::transform_cloud(&mut cloud, &item.world_from_item());
+        let last = item.trajectory.last().map_or(0.0, |(t, _)| *t);
+        let cloud = item.cloud_at(last).expect("an item has a pose");
         write_atomic(&objects.join(format!("{}.ply", item.id)), |tmp| {
             Ok(splat_core::ply::write_ply(
                 tmp,

@@ -778,6 +778,18 @@ impl Pipeline {
     pub fn background(&self) -> GaussianCloud {
         self.state.background.cloud()
     }
+
+    /// Background and rigid items as they were at time `t_s` (each item at its pose of then;
+    /// items not yet born are left out), in the world frame: render it from any camera.
+    pub fn scene_at(&self, t_s: f64) -> GaussianCloud {
+        let mut scene = self.background();
+        for cloud in self.items().iter().filter_map(|i| i.cloud_at(t_s)) {
+            scene
+                .append(&cloud)
+                .expect("background and items use SH degree 0");
+        }
+        scene
+    }
 }
 
 /// The optical-flow constraint between the last tracked frame and `frame` (eq. 15–16), when

@@ -115,7 +115,39 @@ fn a_moving_box_is_followed_and_written_to_objects() {
             "{e:?}"
         );
     }
+    // Background + items at a time, from the estimated camera then: the box's pixels look
+    // like the box, which the background alone (where it is masked) cannot show.
+    let i = 30;
+    let frame = seq.frames().nth(i).unwrap().unwrap().downscaled(2);
+    let t = frame.timestamp_s;
+    let pose = run.pipeline.trajectory().poses[i];
+    let camera = splat_core::Camera::from_world_pose(frame.intrinsics, pose);
+    let box_mask = box_pixels(&dir, t, frame.intrinsics.width, frame.intrinsics.height);
+    let mut raster = splat_core::CpuRasterizer;
+    let mut psnr = |cloud: &splat_core::GaussianCloud| {
+        let out = splat_core::Rasterizer::render(&mut raster, cloud, &camera, &Default::default())
+            .unwrap();
+        eval::psnr(&out.color, &frame.rgb, Some(&box_mask)).unwrap()
+    };
+    let (with, without) = (
+        psnr(&run.pipeline.scene_at(t)),
+        psnr(&run.pipeline.background()),
+    );
+    eprintln!("box pixels at t = {t:.3}: {with:.1} dB with the items, {without:.1} dB without");
+    assert!(with > without + 5.0, "{with} vs {without} dB");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The box's pixels (instance 1) of the synthetic mask at `t`, at `w × h` (nearest).
+fn box_pixels(dir: &std::path::Path, t: f64, w: u32, h: u32) -> splat_core::Mask {
+    let ids = image::open(dir.join(format!("masks/{t:.6}.png")))
+        .unwrap()
+        .to_luma8();
+    let (sx, sy) = (ids.width() / w, ids.height() / h);
+    let data = (0..w * h)
+        .map(|k| ids.get_pixel((k % w) * sx, (k / w) * sy).0[0] == 1)
+        .collect();
+    splat_core::Image::from_vec(w, h, data).unwrap()
 }
 
 #[test]

@@ -183,6 +183,22 @@ impl ItemMap {
         &self.map.cloud
     }
 
+    /// `world_from_item` at time `t_s`: the pose of the latest frame at or before it (the
+    /// item is not extrapolated); `None` before the item was born.
+    pub fn pose_at(&self, t_s: f64) -> Option<Pose> {
+        let n = self.trajectory.partition_point(|(t, _)| *t <= t_s);
+        n.checked_sub(1).map(|i| self.trajectory[i].1)
+    }
+
+    /// The item's Gaussians in the world at time `t_s` ([`Self::pose_at`]): its current
+    /// Gaussians moved by the pose it had then.
+    pub fn cloud_at(&self, t_s: f64) -> Option<splat_core::GaussianCloud> {
+        let pose = self.pose_at(t_s)?;
+        let mut cloud = self.map.cloud.clone();
+        mapping_bg::transform_cloud(&mut cloud, &pose);
+        Some(cloud)
+    }
+
     /// Whether the item was missed for `cfg.lost_after` frames: it is kept but not updated.
     pub fn is_lost(&self, cfg: &ItemConfig) -> bool {
         self.missing >= cfg.lost_after
@@ -503,6 +519,26 @@ mod tests {
         let (hit, seen, truth) = coverage(&item, &p, 1);
         assert!(hit as f64 > 0.85 * truth as f64, "{hit} of {truth}");
         assert!((seen as f64) < 1.15 * truth as f64);
+    }
+
+    #[test]
+    fn the_world_cloud_at_a_time_uses_the_pose_of_then() {
+        let p = pair(1.0, 1.0 / 30.0);
+        let cfg = ItemConfig::default();
+        let mut item = born(&p, &cfg);
+        item.step(&mut CpuRasterizer, &views(&p), &p.flow, &p.masks[0], &cfg)
+            .unwrap()
+            .unwrap();
+        let (t0, t1) = (p.frames[0].timestamp_s, p.frames[1].timestamp_s);
+        assert!(item.pose_at(t0 - 0.01).is_none());
+        assert_eq!(item.pose_at(t0), Some(item.trajectory[0].1));
+        assert_eq!(item.pose_at(0.5 * (t0 + t1)), Some(item.trajectory[0].1));
+        assert_eq!(item.pose_at(t1 + 5.0), Some(item.world_from_item()));
+        let at = item.cloud_at(t0).unwrap();
+        let expected = item.trajectory[0]
+            .1
+            .transform_point(item.cloud().means[0].as_dvec3());
+        assert!((at.means[0].as_dvec3() - expected).length() < 1e-5);
     }
 
     #[test]
