@@ -28,7 +28,8 @@ pub struct ItemConfig {
     pub match_stride: u32,
     /// An instance of fewer pixels begins no item.
     pub min_pixels: usize,
-    /// … nor one whose first motion explains fewer than this fraction of its matches.
+    /// … nor one whose first motion explains fewer than this fraction of its matches; an item
+    /// whose motion explains fewer of its anchors is missed.
     pub min_inlier_ratio: f64,
     /// Refine ΔM photometrically against the item's Gaussians (eq. 9's pose part). Off by
     /// default: on the synthetic `moving_box` it made the box's frame-to-frame error larger
@@ -48,8 +49,14 @@ pub struct ItemConfig {
     pub mask_depth_m: f32,
     /// A frame-to-frame motion below this translation (m) …
     pub still_translation_m: f64,
-    /// … and this rotation (degrees) counts as still. An item is only born moving.
+    /// … and this rotation (degrees) counts as still.
     pub still_rotation_deg: f64,
+    /// An instance begins an item only when its first motion exceeds this translation (m) or
+    /// the rotation below: on real data, stage 1's pose error makes patches of background
+    /// seem to move by a few millimetres per frame, rigidly.
+    pub birth_translation_m: f64,
+    /// See `birth_translation_m` (degrees).
+    pub birth_rotation_deg: f64,
     /// An item missed this many frames in a row is lost: kept, no longer updated or masked.
     pub lost_after: usize,
     /// At most this many items are tracked at once.
@@ -90,7 +97,9 @@ impl Default for ItemConfig {
             mask_depth_m: 0.1,
             still_translation_m: 0.003,
             still_rotation_deg: 0.3,
-            lost_after: 15,
+            birth_translation_m: 0.01,
+            birth_rotation_deg: 1.0,
+            lost_after: 5,
             max_items: 8,
         }
     }
@@ -429,7 +438,11 @@ impl ItemMap {
             return None;
         }
         let fit = estimate_motion(&points, &world, &cfg.ransac).ok()?;
-        if fit.inliers < cfg.min_matches {
+        // Most anchors of a rigid item move as one; what does not (a person's limb, a patch
+        // of background with wrong flow) is missed, and soon lost.
+        if fit.inliers < cfg.min_matches
+            || (fit.inliers as f64) < cfg.min_inlier_ratio * fit.matches as f64
+        {
             return None;
         }
         let keep = inliers(&fit.delta, &points, &world, cfg.ransac.inlier_m);

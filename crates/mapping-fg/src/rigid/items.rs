@@ -66,8 +66,8 @@ impl Items {
     /// - at least half of it lies in `unexplained` when given (frame t's pixels that disagree
     ///   with the background map: something that moved there does; a patch of background
     ///   whose flow was wrong does not),
-    /// - its first motion is not still and explains `min_inlier_ratio` of its matches (wrong
-    ///   flow is not one rigid motion).
+    /// - its first motion exceeds `birth_translation_m` or `birth_rotation_deg` and explains
+    ///   `min_inlier_ratio` of its matches (wrong flow is not one rigid motion).
     ///
     /// # Errors
     /// A render error, or inputs of different sizes.
@@ -114,8 +114,9 @@ impl Items {
             }
             let first = ItemMap::motion(views, flow, m, cfg)?;
             let rigid = |e: &super::MotionEstimate| {
-                !ItemMap::is_still(&e.delta, cfg)
-                    && e.inliers as f64 >= cfg.min_inlier_ratio * e.matches as f64
+                let moves = e.delta.translation.length() > cfg.birth_translation_m
+                    || e.delta.angle_rad().to_degrees() > cfg.birth_rotation_deg;
+                moves && e.inliers as f64 >= cfg.min_inlier_ratio * e.matches as f64
             };
             if !first.as_ref().is_some_and(rigid) {
                 continue;
