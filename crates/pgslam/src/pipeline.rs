@@ -252,7 +252,7 @@ impl Pipeline {
         let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
-        let items = self.map_items(&frame, &track.pose, people.as_ref())?;
+        let items = self.map_items(&frame, &track.pose)?;
         let dynamic = union_of([
             people.as_ref(),
             self.detect_dynamic(&frame, &track.pose)?.as_ref(),
@@ -282,12 +282,10 @@ impl Pipeline {
             ),
             _ => 0,
         };
-        if self.config.tracking.flow.enabled || self.config.items.enabled {
-            self.state.previous = (track.ok && blackout.is_none()).then(|| Previous {
-                frame: frame.clone(),
-                pose: track.pose,
-                people: people.clone(),
-            });
+        if track.ok && blackout.is_none() {
+            self.remember(&frame, track.pose, people.as_ref());
+        } else {
+            self.state.previous = None;
         }
         let observation = match &dynamic {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
@@ -357,16 +355,23 @@ impl Pipeline {
         Ok(mask)
     }
 
+    /// Keeps `frame` as the first image of the next frame's optical flow, when the flow
+    /// constraint or the items need one.
+    fn remember(&mut self, frame: &Frame, pose: Pose, people: Option<&Mask>) {
+        if self.config.tracking.flow.enabled || self.config.items.enabled {
+            self.state.previous = Some(Previous {
+                frame: frame.clone(),
+                pose,
+                people: people.cloned(),
+            });
+        }
+    }
+
     /// Rigid items (§IV-B) between the last tracked frame and `frame` at its stage-1 `pose`:
     /// motion segmentation of the last frame (its people excluded), the items' step to
-    /// `frame`, then the pixels the items cover in `frame` (with the precomputed margin);
-    /// `None` when `[items]` is off.
-    fn map_items(
-        &mut self,
-        frame: &Frame,
-        pose: &Pose,
-        people: Option<&Mask>,
-    ) -> Result<Option<Mask>> {
+    /// `frame`, then the pixels the items cover in `frame` (with the precomputed margin;
+    /// people are dynamic anyway); `None` when `[items]` is off.
+    fn map_items(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
         let cfg = self.config.items;
         if !cfg.enabled {
             return Ok(None);
@@ -421,13 +426,7 @@ impl Pipeline {
             .items
             .masks(self.raster.as_mut(), k, pose, None, &cfg.map)?;
         let (w, h) = frame.depth.size();
-        let mut mask = perception::union(now.iter().map(|(_, m)| m), w, h)?;
-        if let Some(p) = people {
-            // A person carrying or touching an item is the person's.
-            for (m, &p) in mask.as_mut_slice().iter_mut().zip(p.as_slice()) {
-                *m &= !p;
-            }
-        }
+        let mask = perception::union(now.iter().map(|(_, m)| m), w, h)?;
         let mask =
             perception::geometric::dilate(&mask, self.config.perception.precomputed_margin_px);
         self.times.items_ms += t.elapsed().as_secs_f64() * 1e3;
@@ -674,13 +673,7 @@ impl Pipeline {
         let t = Instant::now();
         let dynamic = union_of([people.as_ref(), self.precomputed_mask(&frame)?.as_ref()])?;
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
-        if self.config.tracking.flow.enabled || self.config.items.enabled {
-            self.state.previous = Some(Previous {
-                frame: frame.clone(),
-                pose,
-                people: people.clone(),
-            });
-        }
+        self.remember(&frame, pose, people.as_ref());
         let observation = match &dynamic {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),

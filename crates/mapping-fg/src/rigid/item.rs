@@ -1,6 +1,7 @@
 //! One rigid item's map (§IV-B): Gaussians in the item's frame, its `world_from_item` pose per
-//! frame, and the step from t to t+1 — ΔM from flow + depth + SVD, refined photometrically,
-//! new surface added, appearance refined over the two views.
+//! frame, and the step from t to t+1 — the pose from flow-followed anchors + depth + SVD
+//! (optionally refined photometrically), new surface added, appearance refined over the two
+//! views.
 
 use glam::DVec3;
 use mapping_bg::{Keyframe, LocalMap, MappingConfig, Observation, densify};
