@@ -132,7 +132,7 @@ fn the_layering_table_is_the_real_dependency_graph() {
 #[test]
 fn light_crates_stay_light() {
     let xtask = tree("xtask");
-    for heavy in ["wgpu", "pgslam", "synthetic", "smpl", "flow", "ort"] {
+    for heavy in ["wgpu", "pgslam", "synthetic", "smpl", "flow", "ort", "mcap"] {
         assert!(!xtask.contains(heavy), "xtask pulls in {heavy}");
     }
     let eval = tree("eval");

@@ -16,6 +16,7 @@
 //! | [`DatasetKind::Bonn`] | TUM layout | Bonn's calibration | 16-bit PNG, 5000 = 1 m |
 //! | [`DatasetKind::NeuMan`] | `images/`, `sparse/{cameras,images}.txt`, `depth_maps/` | COLMAP | COLMAP `*.geometric.bin` (reconstruction units) |
 //! | [`DatasetKind::Folder`] | TUM layout + `camera.toml` | the camera file | 16-bit PNG, `depth_scale` per metre |
+//! | `Ros2Recording` (feature `ros2`) | a ROS 2 MCAP recording (`ros2 bag record`) | `CameraInfo` or a camera file | `Image` `16UC1` mm or `32FC1` m |
 //!
 //! Colour and depth are paired as TUM's `associate.py` does (one-to-one, greedy, within
 //! [`OpenOptions::max_difference_s`]); each frame carries the colour timestamp, and colour
@@ -33,9 +34,13 @@
 
 mod associate;
 mod camera;
+#[cfg(feature = "ros2")]
+mod cdr;
 mod colmap;
 mod error;
 mod images;
+#[cfg(feature = "ros2")]
+mod ros2;
 mod sequence;
 mod source;
 mod trajectory;
@@ -45,6 +50,8 @@ pub use associate::{Association, associate};
 pub use camera::CameraModel;
 pub use error::{Error, Result};
 pub use images::{read_depth, read_rgb};
+#[cfg(feature = "ros2")]
+pub use ros2::{Ros2Options, Ros2Recording};
 pub use sequence::{DatasetKind, FrameEntry, OpenOptions, Sequence};
 pub use source::FrameSource;
 pub use trajectory::{TUM_HEADER, Trajectory, tum_line};

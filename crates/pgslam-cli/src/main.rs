@@ -2,8 +2,10 @@
 //! - `pgslam run [SEQ_DIR] --out DIR [--config F] [--max-frames N] [--stride K]
 //!   [--resolution full|half] [--backend cpu|wgpu] [--on-bad-frame skip|stop] …`
 //!   (`pgslam run --help` lists all); exits 130 after SIGINT/SIGTERM, with the results written
+//! - `pgslam render RUN_DIR --time T --out FILE.png [--pose …] [--orbit DEG] [--keyframes]`
 //! - `pgslam synth --preset P --out DIR [--frames N] [--seed S] [--width W --height H]`
 
+mod render;
 mod synth;
 
 use std::ops::ControlFlow;
@@ -14,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use datasets::{FrameSource, OpenOptions, Sequence};
+use datasets::{FrameSource, OpenOptions, Ros2Options, Ros2Recording, Sequence};
 use perception::PrecomputedMasks;
 use pgslam::{
     Backend, BadFramePolicy, Blackout, FrameOutcome, Pipeline, PipelineConfig, Resolution, Run,
@@ -35,18 +37,29 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run SLAM on a sequence (TUM, Bonn, NeuMan or a TUM-layout folder with camera.toml);
-    /// without SEQ_DIR, on the built-in demo scene.
+    /// Run SLAM on a sequence (TUM, Bonn, NeuMan, a TUM-layout folder with camera.toml, or a
+    /// ROS 2 MCAP recording); without SEQ_DIR, on the built-in demo scene.
     Run(RunArgs),
     /// Write a synthetic dynamic RGB-D sequence with full ground truth (camera, items, humans,
     /// masks, flow).
     Synth(synth::SynthArgs),
+    /// Render a finished or interrupted run from its folder (any processed time, the estimated
+    /// or a given camera, a small orbit) to PNG, and its keyframes' PSNR/SSIM.
+    Render(render::RenderArgs),
 }
 
 #[derive(Args)]
 struct RunArgs {
-    /// Sequence folder; omit for the built-in demo.
+    /// Sequence folder, or a ROS 2 recording (`REC.mcap`); omit for the built-in demo.
     seq_dir: Option<PathBuf>,
+    /// With a ROS 2 recording: the colour topic (sensor_msgs/msg/Image or CompressedImage);
+    /// default: the only image topic whose name has no "depth".
+    #[arg(long)]
+    rgb_topic: Option<String>,
+    /// With a ROS 2 recording: the depth topic (sensor_msgs/msg/Image, 16UC1 mm or 32FC1 m);
+    /// default: the only image topic whose name has "depth".
+    #[arg(long)]
+    depth_topic: Option<String>,
     /// Output folder for trajectory.txt, map.ply, summary.json and config.toml. A folder that
     /// holds an earlier run is refused unless --force; one with other files always.
     #[arg(long, default_value = "out/run")]
@@ -94,6 +107,14 @@ struct RunArgs {
     /// 1 dynamic, 2 + id per tracked instance; classes.json), the layout --masks reads.
     #[arg(long)]
     save_masks: bool,
+    /// Write an MCAP log of the run (input images, dynamic masks, model view, poses, trajectory,
+    /// Gaussian centres, people's skeletons) that Foxglove opens; docs/outputs.md lists the
+    /// topics.
+    #[arg(long, value_name = "FILE.mcap")]
+    log: Option<PathBuf>,
+    /// With --log: log the background map's Gaussian centres every this many frames.
+    #[arg(long, default_value_t = 10, value_name = "FRAMES", value_parser = clap::value_parser!(u64).range(1..))]
+    log_map_every: u64,
     /// A frame that cannot be loaded (missing or corrupt image): skip it with a warning
     /// (listed in summary.json, no pose for it) or stop the run.
     #[arg(long, default_value = "skip", value_name = "skip|stop")]
@@ -128,6 +149,24 @@ const EXIT_INTERRUPTED: u8 = 130;
 fn run(a: &RunArgs) -> anyhow::Result<ExitCode> {
     let config = config(a)?;
     let run = match &a.seq_dir {
+        Some(file) if file.extension().is_some_and(|e| e == "mcap") => {
+            let opts = Ros2Options {
+                rgb_topic: a.rgb_topic.clone(),
+                depth_topic: a.depth_topic.clone(),
+                camera_file: a.camera.clone(),
+                max_difference_s: None,
+            };
+            let rec = Ros2Recording::open(file, &opts)
+                .with_context(|| format!("opening the ROS 2 recording {}", file.display()))?;
+            eprintln!(
+                "pgslam: colour {}, depth {}, {} frames ({} colour messages without depth)",
+                rec.rgb_topic,
+                rec.depth_topic,
+                rec.len(),
+                rec.unpaired_rgb
+            );
+            run_source(a, config, &rec)
+        }
         Some(dir) => {
             let opts = OpenOptions {
                 camera_file: a.camera.clone(),
@@ -190,6 +229,8 @@ fn run_source<S: FrameSource>(
         results: Some(a.out.clone()),
         on_bad_frame: a.on_bad_frame,
         checkpoint_every: a.checkpoint_every,
+        log: a.log.clone(),
+        log_map_every: a.log_map_every as usize,
         resume: a.resume,
     };
     if !a.resume {
@@ -305,12 +346,23 @@ fn print_summary(a: &RunArgs, run: &Run) {
         println!("keyframe PSNR {p:.2} dB (static pixels {ps:.2} dB)");
     }
     println!("dynamic pixels {:.1} % of all", 100.0 * s.dynamic_fraction);
-    println!("results in {}", a.out.display());
+    println!("results in {}:", a.out.display());
+    for (path, what) in pgslam::outputs(&a.out) {
+        let name = path.file_name().unwrap_or_default().to_string_lossy();
+        println!("  {name:<16} {what}");
+    }
+    if let Some(log) = &a.log {
+        println!(
+            "  {:<16} MCAP log for Foxglove (docs/outputs.md)",
+            log.display()
+        );
+    }
 }
 
 fn main() -> anyhow::Result<ExitCode> {
     match Cli::parse().command {
         Command::Run(a) => run(&a),
         Command::Synth(a) => synth::run(&a).map(|()| ExitCode::SUCCESS),
+        Command::Render(a) => render::run(&a).map(|()| ExitCode::SUCCESS),
     }
 }

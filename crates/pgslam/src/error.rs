@@ -80,6 +80,9 @@ pub enum Error {
         /// Why, and what to do.
         reason: String,
     },
+    /// A request outside what a saved run holds (a time outside its frames).
+    #[error("{0}")]
+    NotInRun(String),
     /// Run options that select nothing to do.
     #[error("invalid run options: {0}")]
     Invalid(String),

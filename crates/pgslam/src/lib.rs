@@ -26,20 +26,27 @@ mod config;
 mod config_check;
 mod error;
 mod masks_out;
+mod mcap_log;
 mod output;
 mod pipeline;
+mod plots;
+mod png;
 mod precomputed_flow;
 mod recovery;
 mod run;
+mod saved_run;
 
 pub use backend::Backend;
 pub use config::{ItemsConfig, PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
-pub use output::{prepare_out_dir, write_config, write_results};
-pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, StageTimes};
+pub use mcap_log::McapLog;
+pub use output::{outputs, prepare_out_dir, write_config, write_results};
+pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, SeenPerson, StageTimes};
+pub use png::write_rgb_png;
 pub use precomputed_flow::PrecomputedFlow;
 pub use recovery::{Blackout, RecoveryConfig};
 pub use run::{
     ATE_CONVENTION, AteSummary, BadFramePolicy, BlackoutFrame, FrameOutcome, FrameProgress,
     LoopSummary, Run, RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, run,
 };
+pub use saved_run::{KeyframeQuality, SavedRun, median_depth, orbit};

@@ -15,15 +15,59 @@ use crate::{Error, Pipeline, PipelineConfig, Result, Run, RunSummary};
 
 /// What a run writes into its folder (files and the `--save-masks` folder); `NAME.tmp` of
 /// each may be left by a run that was killed.
-const RUN_ENTRIES: [&str; 7] = [
+const RUN_ENTRIES: [&str; 10] = [
     "config.toml",
     "summary.json",
     "trajectory.txt",
     "map.ply",
     "masks",
     "objects",
+    "trajectory.svg",
+    "stages.svg",
+    "keyframes.json",
     crate::checkpoint::FILE,
 ];
+
+/// What each file or folder of a run folder is, in the order [`outputs`] lists them.
+const DESCRIPTIONS: [(&str, &str); 10] = [
+    (
+        "trajectory.txt",
+        "camera poses (world_from_camera), TUM format",
+    ),
+    ("map.ply", "background Gaussians, 3DGS PLY"),
+    (
+        "objects",
+        "rigid items: <id>.txt trajectories (TUM), <id>.ply Gaussians",
+    ),
+    ("summary.json", "status, ATE, fps, time per stage, PSNR"),
+    ("config.toml", "every setting of the run"),
+    (
+        "trajectory.svg",
+        "camera path from above with the ground truth and the error over time",
+    ),
+    ("stages.svg", "time per stage on every frame"),
+    (
+        "masks",
+        "per-frame dynamic pixels and instance ids (--save-masks)",
+    ),
+    (
+        "keyframes.json",
+        "re-rendered keyframes' PSNR/SSIM (pgslam render --keyframes)",
+    ),
+    (
+        crate::checkpoint::FILE,
+        "run state for --resume and pgslam render",
+    ),
+];
+
+/// The result files and folders present in the run folder `dir`, each with what it is.
+pub fn outputs(dir: &Path) -> Vec<(PathBuf, &'static str)> {
+    DESCRIPTIONS
+        .iter()
+        .map(|&(name, what)| (dir.join(name), what))
+        .filter(|(path, _)| path.exists())
+        .collect()
+}
 
 fn is_run_entry(name: &str) -> bool {
     let base = name.strip_suffix(".tmp").unwrap_or(name);
@@ -83,8 +127,20 @@ impl RunFolder {
     }
 
     /// The final files: corrected trajectory, map, summary.
-    pub(crate) fn finish(self, pipeline: &Pipeline, summary: &RunSummary) -> Result<()> {
+    pub(crate) fn finish(
+        self,
+        pipeline: &Pipeline,
+        summary: &RunSummary,
+        reference: Option<&datasets::Trajectory>,
+        stages: &[crate::run::FrameStages],
+    ) -> Result<()> {
         drop(self.trajectory);
+        write_atomic(&self.dir.join("trajectory.svg"), |tmp| {
+            crate::plots::trajectory(tmp, pipeline.trajectory(), reference)
+        })?;
+        write_atomic(&self.dir.join("stages.svg"), |tmp| {
+            crate::plots::stages(tmp, stages)
+        })?;
         write_files(&self.dir, pipeline, summary)
     }
 }

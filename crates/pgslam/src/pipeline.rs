@@ -138,8 +138,20 @@ pub struct Pipeline {
     /// Offline optical flow for the items (`pgslam run --flow DIR`) instead of DIS.
     precomputed_flow: Option<PrecomputedFlow>,
     state: PipelineState,
+    /// The people of this frame's detection, when the detector ran on it (the log's
+    /// skeletons; not run state, so not checkpointed).
+    people_seen: Option<Vec<SeenPerson>>,
     /// Time per stage.
     pub times: StageTimes,
+}
+
+/// A person the detector found in the latest frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeenPerson {
+    /// The person's stable instance id (as in `--save-masks`).
+    pub id: u32,
+    /// COCO keypoints (x, y, score) at the processing resolution.
+    pub keypoints: [[f32; 3]; perception::multipose::KEYPOINTS],
 }
 
 impl Pipeline {
@@ -185,6 +197,7 @@ impl Pipeline {
                 items: mapping_fg::Items::new(),
             },
             config,
+            people_seen: None,
             times: StageTimes::default(),
         })
     }
@@ -220,6 +233,43 @@ impl Pipeline {
             .filter(|t| t.missing == 0)
     }
 
+    /// The people the detector found in the latest frame; `None` when it did not run on it
+    /// (off, or between detections).
+    pub fn latest_people(&self) -> Option<&[SeenPerson]> {
+        self.people_seen.as_deref()
+    }
+
+    /// `frame` as [`Self::process`] sees it: at the processing resolution.
+    pub fn at_processing_resolution<'a>(&self, frame: &'a Frame) -> Cow<'a, Frame> {
+        match self.config.resolution {
+            Resolution::Full => Cow::Borrowed(frame),
+            Resolution::Half => Cow::Owned(frame.downscaled(2)),
+        }
+    }
+
+    /// Background and items as they were at `t_s` ([`Self::scene_at`]), rendered on the run's
+    /// backend from `world_from_camera` with `intrinsics`.
+    ///
+    /// # Errors
+    /// A render error (invalid intrinsics, a backend error).
+    pub fn render_scene(
+        &mut self,
+        t_s: f64,
+        world_from_camera: Pose,
+        intrinsics: &splat_core::Intrinsics,
+    ) -> Result<splat_core::Render> {
+        let camera = Camera::from_world_pose(*intrinsics, world_from_camera);
+        Ok(self
+            .raster
+            .render(&self.scene_at(t_s), &camera, &RenderOptions::default())?)
+    }
+
+    /// The rigid items' Gaussians as they were at `t_s`, in the world frame (empty when none
+    /// was there).
+    pub fn scene_items_at(&self, t_s: f64) -> GaussianCloud {
+        self.state.items_at(t_s)
+    }
+
     /// The latest frame's dynamic pixels at the processing resolution, if any source ran.
     pub fn latest_dynamic_mask(&self) -> Option<&Mask> {
         self.state.dynamic.as_ref()
@@ -234,6 +284,7 @@ impl Pipeline {
             Resolution::Full => frame,
             Resolution::Half => frame.downscaled(2),
         };
+        self.people_seen = None;
         let blackout = self.config.recovery.assess(&frame);
         let initializing = self.state.background.needs_initialization();
         // No pose without depth; and a map must not begin with a frame that has no image.
@@ -327,8 +378,21 @@ impl Pipeline {
             }
             _ => {
                 let found = detector.detect(&frame.rgb, Some((&frame.depth, &frame.intrinsics)))?;
+                let keypoints: Vec<_> = found
+                    .persons
+                    .iter()
+                    .map(|p| p.detection.keypoints)
+                    .collect();
                 let people: Vec<Instance> = found.persons.into_iter().map(|p| p.instance).collect();
-                self.state.instances.update(&people, None)?;
+                let events = self.state.instances.update(&people, None)?;
+                self.people_seen = Some(
+                    events
+                        .ids
+                        .iter()
+                        .zip(keypoints)
+                        .map(|(&id, keypoints)| SeenPerson { id, keypoints })
+                        .collect(),
+                );
                 let (w, h) = frame.depth.size();
                 let mask = perception::union(people.iter().map(|p| &p.mask), w, h)?;
                 let mask = perception::geometric::dilate(&mask, margin);
@@ -707,20 +771,18 @@ impl Pipeline {
     pub fn keyframe_psnr(&mut self) -> Result<Option<KeyframePsnr>> {
         let map = self.background();
         let (mut all, mut stat) = (Vec::new(), Vec::new());
-        for m in self.state.background.local_maps() {
-            for kf in &m.keyframes {
-                let out = self.raster.render(
-                    &map,
-                    &Camera::from_world_pose(kf.frame.intrinsics, kf.pose),
-                    &RenderOptions::default(),
-                )?;
-                all.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
-                stat.push(eval::psnr(
-                    &out.color,
-                    &kf.frame.rgb,
-                    kf.static_mask.as_ref(),
-                )?);
-            }
+        for kf in self.state.keyframes() {
+            let out = self.raster.render(
+                &map,
+                &Camera::from_world_pose(kf.frame.intrinsics, kf.pose),
+                &RenderOptions::default(),
+            )?;
+            all.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
+            stat.push(eval::psnr(
+                &out.color,
+                &kf.frame.rgb,
+                kf.static_mask.as_ref(),
+            )?);
         }
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         Ok((!all.is_empty()).then(|| KeyframePsnr {
@@ -775,13 +837,41 @@ impl Pipeline {
     /// Background and rigid items as they were at time `t_s` (each item at its pose of then;
     /// items not yet born are left out), in the world frame: render it from any camera.
     pub fn scene_at(&self, t_s: f64) -> GaussianCloud {
-        let mut scene = self.background();
-        for cloud in self.items().iter().filter_map(|i| i.cloud_at(t_s)) {
-            scene
-                .append(&cloud)
-                .expect("background and items use SH degree 0");
-        }
+        self.state.scene_at(t_s)
+    }
+}
+
+impl PipelineState {
+    /// See [`Pipeline::scene_at`].
+    pub(crate) fn scene_at(&self, t_s: f64) -> GaussianCloud {
+        let mut scene = self.background.cloud();
         scene
+            .append(&self.items_at(t_s))
+            .expect("background and items use SH degree 0");
+        scene
+    }
+
+    /// See [`Pipeline::scene_items_at`].
+    pub(crate) fn items_at(&self, t_s: f64) -> GaussianCloud {
+        let mut items = GaussianCloud::new();
+        for cloud in self.items.items().iter().filter_map(|i| i.cloud_at(t_s)) {
+            items.append(&cloud).expect("items use SH degree 0");
+        }
+        items
+    }
+
+    pub(crate) fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    /// Every keyframe of every local map, at its corrected pose.
+    pub(crate) fn keyframes(&self) -> impl Iterator<Item = &mapping_bg::Keyframe> {
+        self.background.local_maps().flat_map(|m| &m.keyframes)
+    }
+
+    /// The processing camera (that of the first keyframe); `None` before the first frame.
+    pub(crate) fn intrinsics(&self) -> Option<splat_core::Intrinsics> {
+        self.keyframes().next().map(|kf| kf.frame.intrinsics)
     }
 }
 

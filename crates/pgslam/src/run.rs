@@ -10,6 +10,7 @@ use eval::AteOptions;
 
 use crate::checkpoint::Checkpoint;
 use crate::masks_out::MaskWriter;
+use crate::mcap_log::McapLog;
 use crate::output::RunFolder;
 use crate::pipeline::KeyframePsnr;
 use crate::{Blackout, Error, FrameReport, Pipeline, Result};
@@ -35,6 +36,11 @@ pub struct RunOptions {
     /// With [`Self::results`]: save the whole run state to `checkpoint.bin` in the run folder
     /// every this many keyframes, and when the run is interrupted (0: never).
     pub checkpoint_every: usize,
+    /// Write an MCAP log of the run here ([`crate::McapLog`]; a resumed run's log holds the
+    /// frames of its own session).
+    pub log: Option<PathBuf>,
+    /// With [`Self::log`]: log the background map every this many frames (≥ 1).
+    pub log_map_every: usize,
     /// Continue the run whose folder [`Self::results`] names from its checkpoint, instead of
     /// starting over. The pipeline must have the run's configuration, and the selection
     /// (stride, `max_frames`) must be the run's; on the CPU backend the trajectory then equals
@@ -51,6 +57,8 @@ impl Default for RunOptions {
             results: None,
             on_bad_frame: BadFramePolicy::Skip,
             checkpoint_every: 10,
+            log: None,
+            log_map_every: 10,
             resume: false,
         }
     }
@@ -178,6 +186,30 @@ pub struct StageMs {
     pub items: f64,
 }
 
+/// One processed frame's time per stage (`stages.svg`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct FrameStages {
+    /// The frame's timestamp, seconds.
+    pub timestamp_s: f64,
+    /// Milliseconds per stage on this frame.
+    pub ms: StageMs,
+}
+
+impl StageMs {
+    /// The time `after` adds to `before` (cumulative pipeline times), with `io_ms` of loading.
+    fn between(before: &crate::StageTimes, after: &crate::StageTimes, io_ms: f64) -> Self {
+        Self {
+            io: io_ms,
+            tracking: after.tracking_ms - before.tracking_ms,
+            detection: after.detection_ms - before.detection_ms,
+            masks: after.masks_ms - before.masks_ms,
+            mapping: after.mapping_ms - before.mapping_ms,
+            flow: after.flow_ms - before.flow_ms,
+            items: after.items_ms - before.items_ms,
+        }
+    }
+}
+
 /// One closed loop.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LoopSummary {
@@ -301,6 +333,11 @@ pub fn run<S: FrameSource>(
         .as_deref()
         .map(MaskWriter::create)
         .transpose()?;
+    let mut log = opts
+        .log
+        .as_deref()
+        .map(|p| McapLog::create(p, opts.log_map_every))
+        .transpose()?;
     let mut tally = Tally::new(source.name(), pipeline.backend_name(), indices.len());
     if opts.resume {
         let dir = opts.results.as_deref().ok_or_else(|| {
@@ -325,6 +362,7 @@ pub fn run<S: FrameSource>(
         &mut Writers {
             folder: folder.as_mut(),
             masks: masks.as_mut(),
+            log: log.as_mut(),
         },
         on_frame,
     );
@@ -336,14 +374,18 @@ pub fn run<S: FrameSource>(
     // Whatever ended the run, what it has is written before any error is returned; a write
     // error after a failed frame must not hide the failure.
     let written = match (&finished, folder) {
-        (Ok(summary), Some(f)) => f.finish(&pipeline, summary),
+        (Ok(summary), Some(f)) => {
+            f.finish(&pipeline, summary, source.groundtruth(), &tally.per_frame)
+        }
         _ => Ok(()),
     };
     let masks_written = masks.map_or(Ok(()), MaskWriter::finish);
+    let log_written = log.map_or(Ok(()), |l| l.finish(&pipeline));
     ended?;
     let summary = finished?;
     written?;
     masks_written?;
+    log_written?;
     Ok(Run { pipeline, summary })
 }
 
@@ -351,6 +393,7 @@ pub fn run<S: FrameSource>(
 struct Writers<'a> {
     folder: Option<&'a mut RunFolder>,
     masks: Option<&'a mut MaskWriter>,
+    log: Option<&'a mut McapLog>,
 }
 
 /// Handles the selected frames until the last, an interrupt or an error.
@@ -371,11 +414,22 @@ fn frame_loop<S: FrameSource>(
             index: i,
             error: Box::new(e),
         });
-        tally.io_ms += t.elapsed().as_secs_f64() * 1e3;
+        let io_ms = t.elapsed().as_secs_f64() * 1e3;
+        tally.io_ms += io_ms;
         let outcome = match loaded {
             Ok(frame) => {
                 let timestamp_s = frame.timestamp_s;
+                // The log shows the input beside what became of it.
+                let input = out.log.is_some().then(|| frame.clone());
+                let before = pipeline.times;
                 let report = pipeline.process(frame)?;
+                tally.per_frame.push(FrameStages {
+                    timestamp_s,
+                    ms: StageMs::between(&before, &pipeline.times, io_ms),
+                });
+                if let (Some(log), Some(input)) = (out.log.as_deref_mut(), &input) {
+                    log.log_frame(input, pipeline, &report)?;
+                }
                 tally.record(i, &report);
                 keyframes += usize::from(report.keyframe);
                 if let (Some(f), Some(pose)) = (out.folder.as_deref_mut(), &report.pose) {
@@ -418,6 +472,12 @@ fn frame_loop<S: FrameSource>(
         if flow.is_break() {
             return Ok(RunStatus::Interrupted);
         }
+    }
+    // The last state, which `pgslam render` (`SavedRun`) reads the maps from.
+    if let Some(dir) = opts.results.as_deref()
+        && opts.checkpoint_every > 0
+    {
+        checkpoint(pipeline, opts, tally, out.masks.as_deref()).save(dir)?;
     }
     Ok(RunStatus::Complete)
 }
@@ -544,6 +604,8 @@ pub(crate) struct Tally {
     ghosts: usize,
     skipped: Vec<SkippedFrame>,
     blackouts: Vec<BlackoutFrame>,
+    /// Each processed frame's time per stage.
+    pub(crate) per_frame: Vec<FrameStages>,
 }
 
 impl Tally {
@@ -562,6 +624,7 @@ impl Tally {
             ghosts: 0,
             skipped: Vec::new(),
             blackouts: Vec::new(),
+            per_frame: Vec::new(),
         }
     }
 
