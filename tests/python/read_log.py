@@ -5,15 +5,22 @@ fields are decoded and checked against what they claim (PNG size, raw image step
 point stride). Prints a JSON object: message count per topic, and the schema of each topic.
 Exits non-zero on the first message that does not decode or validate.
 
-usage: python3 read_log.py LOG.mcap
+With `--prefix F` it reads only the first fraction F of the file, linearly (as a log of a run
+still going is read), and prints the message count per topic it got before the cut.
+
+usage: python3 read_log.py LOG.mcap [--prefix F]
 """
 import base64
+import io
 import json
 import struct
 import sys
 
 import jsonschema
 from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.exceptions import EndOfFile
+from mcap.stream_reader import StreamReader
 
 
 def png_size(data):
@@ -60,5 +67,25 @@ def main(path):
     print(json.dumps({"messages": counts, "schemas": schemas}, sort_keys=True))
 
 
+def prefix(path, fraction):
+    data = open(path, "rb").read()
+    cut = io.BytesIO(data[: int(len(data) * fraction)])
+    topics, counts = {}, {}
+    try:
+        for record in StreamReader(cut, emit_chunks=False).records:
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Message):
+                json.loads(record.data)
+                topic = topics[record.channel_id]
+                counts[topic] = counts.get(topic, 0) + 1
+    except EndOfFile:
+        pass
+    print(json.dumps({"messages": counts}, sort_keys=True))
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if len(sys.argv) == 4 and sys.argv[2] == "--prefix":
+        prefix(sys.argv[1], float(sys.argv[3]))
+    else:
+        main(sys.argv[1])

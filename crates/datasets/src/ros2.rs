@@ -720,6 +720,11 @@ mod tests {
             e.contains("depth encoding rgb8") && e.contains("/cam/depth/image_raw"),
             "{e}"
         );
+        // Compressed depth is not read.
+        let mut compressed = messages.clone();
+        compressed[2].1 = COMPRESSED;
+        let compressed = write("compressed", &compressed);
+        assert!(err(&compressed, &Ros2Options::default()).contains("record the raw"));
         // Colour and depth too far apart in time to pair.
         let mut apart = messages.clone();
         apart[2].2 = image(1.5, "16UC1", 2, &[0; 12]);

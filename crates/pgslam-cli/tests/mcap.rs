@@ -108,6 +108,18 @@ fn the_log_decodes_fully_and_a_keyframe_renders_back_at_its_pose() {
     // The detector runs on every frame (`detect_every` 1), seeing people or not.
     assert_eq!(counts.get("/people/skeletons"), Some(&frames));
     assert_eq!(read["schemas"]["/tf"], "foxglove.FrameTransform");
+    // Read as a log still being written: every frame before the cut is whole.
+    let cut: serde_json::Value = serde_json::from_str(&ok(python("read_log.py")
+        .arg(&log)
+        .args(["--prefix", "0.6"])))
+    .unwrap();
+    let cut: BTreeMap<String, u64> = serde_json::from_value(cut["messages"].clone()).unwrap();
+    let seen = cut["/camera/rgb"];
+    eprintln!("the first 60 % of the file: {cut:?}");
+    assert!(seen >= 5 && seen < frames, "{seen} frames");
+    for topic in ["/camera/depth", "/tf", "/camera/model_view"] {
+        assert!(cut[topic].abs_diff(seen) <= 1, "{topic}: {cut:?}");
+    }
 
     // A keyframe's time, from its estimated pose, against the input image.
     let summary: serde_json::Value =
