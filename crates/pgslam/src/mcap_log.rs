@@ -359,6 +359,9 @@ fn people_update(
             "timestamp": stamp, "frame_id": "world", "id": format!("person-{}", person.id),
             "lifetime": { "sec": 0, "nsec": 0 }, "frame_locked": false,
             "metadata": [], "lines": lines,
+            // The primitives a skeleton does not use: SceneEntity lists all as required.
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "triangles": [],
+            "texts": [], "models": [],
         }));
     }
     Some(json!({
@@ -516,6 +519,8 @@ fn schema(name: &str) -> Value {
                 "foxglove.KeyValuePair",
                 &[("key", &string), ("value", &string)],
             );
+            // Primitive kinds pgslam never writes: always empty.
+            let unused = json!({ "type": "array", "maxItems": 0 });
             let entity = object(
                 "foxglove.SceneEntity",
                 &[
@@ -526,6 +531,13 @@ fn schema(name: &str) -> Value {
                     ("frame_locked", &boolean),
                     ("metadata", &array(&pair)),
                     ("lines", &array(&line)),
+                    ("arrows", &unused),
+                    ("cubes", &unused),
+                    ("spheres", &unused),
+                    ("cylinders", &unused),
+                    ("triangles", &unused),
+                    ("texts", &unused),
+                    ("models", &unused),
                 ],
             );
             let deletion = object(
