@@ -197,7 +197,7 @@ impl McapLog {
     }
 
     fn put(&mut self, topic: usize, t_s: f64, message: &Value) -> Result<()> {
-        let ns = (t_s.max(0.0) * 1e9).round() as u64;
+        let ns = nanoseconds(t_s);
         self.sequence += 1;
         let header = mcap::records::MessageHeader {
             channel_id: self.channels[topic],
@@ -227,8 +227,13 @@ fn base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
+/// A timestamp as MCAP's and Foxglove's nanoseconds (times before 0 are clamped to it).
+fn nanoseconds(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
 fn time(t_s: f64) -> Value {
-    let ns = (t_s.max(0.0) * 1e9).round() as u64;
+    let ns = nanoseconds(t_s);
     json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
 }
 

@@ -258,10 +258,8 @@ impl Pipeline {
         world_from_camera: Pose,
         intrinsics: &splat_core::Intrinsics,
     ) -> Result<splat_core::Render> {
-        let camera = Camera::from_world_pose(*intrinsics, world_from_camera);
-        Ok(self
-            .raster
-            .render(&self.scene_at(t_s), &camera, &RenderOptions::default())?)
+        self.state
+            .render_scene(self.raster.as_mut(), t_s, world_from_camera, intrinsics)
     }
 
     /// The rigid items' Gaussians as they were at `t_s`, in the world frame (empty when none
@@ -280,9 +278,9 @@ impl Pipeline {
     /// # Errors
     /// Render errors (invalid frame intrinsics).
     pub fn process(&mut self, frame: Frame) -> Result<FrameReport> {
-        let frame = match self.config.resolution {
-            Resolution::Full => frame,
-            Resolution::Half => frame.downscaled(2),
+        let frame = match self.at_processing_resolution(&frame) {
+            Cow::Borrowed(_) => frame,
+            Cow::Owned(scaled) => scaled,
         };
         self.people_seen = None;
         let blackout = self.config.recovery.assess(&frame);
@@ -849,6 +847,18 @@ impl PipelineState {
             .append(&self.items_at(t_s))
             .expect("background and items use SH degree 0");
         scene
+    }
+
+    /// See [`Pipeline::render_scene`].
+    pub(crate) fn render_scene(
+        &self,
+        raster: &mut dyn Rasterizer,
+        t_s: f64,
+        world_from_camera: Pose,
+        intrinsics: &splat_core::Intrinsics,
+    ) -> Result<splat_core::Render> {
+        let camera = Camera::from_world_pose(*intrinsics, world_from_camera);
+        Ok(raster.render(&self.scene_at(t_s), &camera, &RenderOptions::default())?)
     }
 
     /// See [`Pipeline::scene_items_at`].

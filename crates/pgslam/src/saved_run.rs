@@ -10,7 +10,7 @@ use std::path::Path;
 
 use datasets::Trajectory;
 use glam::DVec3;
-use splat_core::{Camera, Intrinsics, Pose, Rasterizer, Render, RenderOptions};
+use splat_core::{Intrinsics, Pose, Rasterizer, Render};
 
 use crate::checkpoint::Checkpoint;
 use crate::pipeline::PipelineState;
@@ -103,12 +103,9 @@ impl SavedRun {
     /// # Errors
     /// A render error.
     pub fn render(&mut self, t_s: f64, world_from_camera: Pose) -> Result<Render> {
-        let camera = Camera::from_world_pose(self.intrinsics(), world_from_camera);
-        Ok(self.raster.render(
-            &self.state.scene_at(t_s),
-            &camera,
-            &RenderOptions::default(),
-        )?)
+        let intrinsics = self.intrinsics();
+        self.state
+            .render_scene(self.raster.as_mut(), t_s, world_from_camera, &intrinsics)
     }
 
     /// Every keyframe rendered again (background and items at its time) from its pose,
@@ -120,10 +117,9 @@ impl SavedRun {
         let mut out = Vec::new();
         for kf in self.state.keyframes() {
             let t = kf.frame.timestamp_s;
-            let camera = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
             let view =
-                self.raster
-                    .render(&self.state.scene_at(t), &camera, &RenderOptions::default())?;
+                self.state
+                    .render_scene(self.raster.as_mut(), t, kf.pose, &kf.frame.intrinsics)?;
             let mask = kf.static_mask.as_ref();
             out.push(KeyframeQuality {
                 timestamp_s: t,
