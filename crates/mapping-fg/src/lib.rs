@@ -12,10 +12,15 @@
 //! background, since a resting item may move again. [`Items`] holds a run's items, decides
 //! which instance mask belongs to which, and begins items only from instances that move.
 //!
-//! Not built yet: humans (§IV-A, eq. 4–8: body-attached Gaussians and the deformation MLP).
+//! **Humans** ([`human`], §IV-A, eq. 4–8): each person is a [`HumanMap`], Gaussians bound to
+//! a body model fitted to the person's depth every frame, deformed by the network D on top
+//! of skinning, their shared attributes and the root refined over the two views t and t+1.
 
+pub mod human;
 pub mod rigid;
+mod window;
 
+pub use human::{HumanConfig, HumanMap, HumanState, HumanUpdate, Humans, PersonView};
 pub use rigid::{
     ItemConfig, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views, estimate_motion,
     flow_matches,

@@ -7,6 +7,7 @@ use splat_core::{GaussianCloud, GaussianInit};
 
 /// Where a Gaussian sits on the mesh.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FacetBinding {
     /// The face.
     pub face: u32,

@@ -6,6 +6,7 @@
 use faer::Mat;
 use faer::linalg::solvers::Solve;
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::{BodyModel, BodyPose, Error, Result};
 
@@ -207,7 +208,7 @@ impl Problem<'_> {
         let normals = vertex_normals(&posed.vertices, &self.model.faces);
         Ok(self
             .cloud
-            .iter()
+            .par_iter()
             .map(|p| {
                 let (mut best, mut d) = (0usize, f64::INFINITY);
                 for (i, v) in posed.vertices.iter().enumerate() {
@@ -260,17 +261,23 @@ impl Problem<'_> {
         let c0 = cost(&r0);
         // Central-difference Jacobian: the model is cheap per joint and per sampled vertex.
         let eps = 1e-6;
-        let mut jac = Mat::<f64>::zeros(r0.len(), n);
-        for c in 0..n {
-            let mut xp = x.clone();
-            xp[c] += eps;
-            let rp = self.residuals(&xp, &pairs)?;
-            xp[c] -= 2.0 * eps;
-            let rm = self.residuals(&xp, &pairs)?;
-            for (row, (a, b)) in rp.iter().zip(&rm).enumerate() {
-                jac[(row, c)] = (a - b) / (2.0 * eps);
-            }
-        }
+        // The columns are independent: in parallel.
+        let columns: Vec<Vec<f64>> = (0..n)
+            .into_par_iter()
+            .map(|c| {
+                let mut xp = x.clone();
+                xp[c] += eps;
+                let rp = self.residuals(&xp, &pairs)?;
+                xp[c] -= 2.0 * eps;
+                let rm = self.residuals(&xp, &pairs)?;
+                Ok(rp
+                    .iter()
+                    .zip(&rm)
+                    .map(|(a, b)| (a - b) / (2.0 * eps))
+                    .collect())
+            })
+            .collect::<Result<_>>()?;
+        let jac = Mat::<f64>::from_fn(r0.len(), n, |row, c| columns[c][row]);
         let jt = jac.transpose();
         let h = jt * &jac;
         let mut g = Mat::<f64>::zeros(n, 1);

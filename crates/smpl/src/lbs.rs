@@ -176,6 +176,9 @@ impl BodyModel {
     fn rest_vertex(&self, i: usize, betas: &[f64], kin: &Kinematics) -> DVec3 {
         let p = kin.features.len();
         let mut v = self.shaped_vertex(i, betas);
+        if self.pose_dirs.is_empty() {
+            return v;
+        }
         for (k, f) in kin.features.iter().enumerate() {
             if *f != 0.0 {
                 let o = i * 3 * p + k;

@@ -77,7 +77,8 @@ pub struct BodyModel {
     pub shape_dirs: Vec<f64>,
     /// Number of shape coefficients B.
     pub n_betas: usize,
-    /// Pose blend shapes, C order [V, 3, P].
+    /// Pose blend shapes, C order [V, 3, P]; empty for a model without them (skinning then
+    /// skips them rather than adding V × 3 × P zeros per pose).
     pub pose_dirs: Vec<f64>,
     /// Joint regressor rows: for each joint, its (vertex, weight) non-zeros.
     pub joint_regressor: Vec<Vec<(u32, f64)>>,
@@ -130,7 +131,7 @@ impl BodyModel {
                 self.n_betas
             ));
         }
-        if self.pose_dirs.len() != v * 3 * 9 * (j - 1) {
+        if !self.pose_dirs.is_empty() && self.pose_dirs.len() != v * 3 * 9 * (j - 1) {
             return bad(format!(
                 "pose_dirs has {} values, expected {v}×3×{}",
                 self.pose_dirs.len(),
@@ -257,6 +258,15 @@ impl BodyModel {
         Ok(model)
     }
 
+    /// The pose blend shapes, zeros when the model has none (SMPL files always hold them).
+    fn pose_dirs_or_zeros(&self) -> Vec<f64> {
+        if self.pose_dirs.is_empty() {
+            vec![0.0; self.n_vertices() * 3 * 9 * (self.n_joints() - 1)]
+        } else {
+            self.pose_dirs.clone()
+        }
+    }
+
     /// Writes the model in the `.npz` layout [`BodyModel::load_npz`] reads.
     ///
     /// # Errors
@@ -284,7 +294,11 @@ impl BodyModel {
                 self.template.iter().flat_map(|p| p.to_array()).collect(),
             ),
             ("shapedirs", vec![v, 3, b], self.shape_dirs.clone()),
-            ("posedirs", vec![v, 3, 9 * (j - 1)], self.pose_dirs.clone()),
+            (
+                "posedirs",
+                vec![v, 3, 9 * (j - 1)],
+                self.pose_dirs_or_zeros(),
+            ),
             ("J_regressor", vec![j, v], dense(&self.joint_regressor, v)),
             ("weights", vec![v, j], dense(&self.weights, j)),
             ("kintree_table", vec![2, j], kintree),

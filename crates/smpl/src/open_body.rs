@@ -204,7 +204,7 @@ pub fn open_body() -> BodyModel {
         template,
         shape_dirs,
         n_betas: 2,
-        pose_dirs: vec![0.0; v * 3 * 9 * (j - 1)],
+        pose_dirs: Vec::new(),
         joint_regressor,
         weights,
         parents: SMPL_PARENTS.to_vec(),

@@ -11,9 +11,9 @@ use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
 use super::motion::inliers;
-use super::window::Window;
 use super::{MotionEstimate, RansacConfig, estimate_motion, flow_matches};
 use crate::Result;
+use crate::window::Window;
 
 /// Rigid-item options (TOML `[items]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]

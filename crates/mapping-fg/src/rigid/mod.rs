@@ -9,7 +9,6 @@ mod matches;
 mod motion;
 #[cfg(test)]
 mod test_scene;
-mod window;
 
 pub use item::{ItemConfig, ItemMap, Views};
 pub use items::{ItemUpdate, Items};

@@ -1,5 +1,5 @@
-//! The window of a frame an item occupies: item maps render, compare and optimise on it
-//! rather than on the whole frame, which at the CPU's cost per pixel is most of their time.
+//! The window of a frame a foreground object occupies: item and human maps render, compare and
+//! optimise on it rather than on the whole frame, which at the CPU's cost per pixel is most of their time.
 
 use glam::Vec2;
 use splat_core::{Frame, GaussianCloud, Image, Intrinsics, Mask, Pose};

@@ -1,0 +1,68 @@
+//! A human map follows the synthetic walking body (OpenBody, exact depth, its instance mask,
+//! the true camera): the fitted pelvis stays within a bound of the true root.
+
+#![allow(clippy::unwrap_used)]
+
+use mapping_fg::{HumanConfig, Humans};
+use splat_core::{CpuRasterizer, Frame, Image, Intrinsics, Mask};
+use synthetic::{Scene, ScenePreset};
+
+fn frame(scene: &Scene, k: &Intrinsics, t: f64) -> (Frame, Mask, splat_core::Pose, glam::DVec3) {
+    let s = scene.state(t).unwrap();
+    let r = scene.render(k, &s);
+    let (w, h) = (k.width, k.height);
+    let rgb = Image::from_vec(w, h, r.color.clone()).unwrap();
+    let depth = r
+        .depth
+        .iter()
+        .map(|&d| if d.is_finite() { d as f32 } else { 0.0 })
+        .collect();
+    let depth = Image::from_vec(w, h, depth).unwrap();
+    let human_id = 1 + scene.items.len() as u16;
+    let mask = Image::from_vec(w, h, r.instance.iter().map(|&i| i == human_id).collect()).unwrap();
+    let root = scene.body.pose(&s.humans[0]).unwrap().joints[0];
+    (
+        Frame::try_new(t, rgb, depth, *k).unwrap(),
+        mask,
+        s.camera,
+        root,
+    )
+}
+
+#[test]
+fn a_human_map_follows_a_walking_body() {
+    let scene = Scene::preset(ScenePreset::WalkingHuman, 7);
+    let k = Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).unwrap();
+    let cfg = HumanConfig::default();
+    let mut humans = Humans::default();
+    let mut raster = CpuRasterizer;
+    let mut errors = Vec::new();
+    for i in 0..20 {
+        let t = 2.0 + i as f64 / 30.0;
+        let (f, mask, camera, root) = frame(&scene, &k, t);
+        let report = humans
+            .update(&mut raster, &f, camera, &[(5, &mask)], &cfg)
+            .unwrap();
+        assert_eq!(report.born + report.updated, 1, "frame {i}: {report:?}");
+        let h = &humans.humans()[0];
+        let e = (h.states.last().unwrap().pelvis - root).length();
+        errors.push(e);
+    }
+    let rmse = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    let worst = errors.iter().copied().fold(0.0, f64::max);
+    println!(
+        "pelvis error over 20 frames: RMSE {:.1} mm, worst {:.1} mm",
+        1e3 * rmse,
+        1e3 * worst
+    );
+    let h = &humans.humans()[0];
+    println!(
+        "loss first {:?} last {:?}, {} Gaussians",
+        h.states[0].loss,
+        h.states.last().unwrap().loss,
+        h.gaussian_count()
+    );
+    assert!(rmse < 0.02, "pelvis RMSE {rmse:.3} m");
+    assert_eq!(h.id, 5);
+    assert_eq!(h.states.len(), 20);
+}
