@@ -130,6 +130,23 @@ impl PrecomputedMasks {
     /// # Errors
     /// As [`Self::ids`], or an id in the image that the class map does not list.
     pub fn instances(&self, timestamp_s: f64, max_difference_s: f64) -> Result<Vec<Instance>> {
+        Ok(self
+            .identified(timestamp_s, max_difference_s)?
+            .into_iter()
+            .map(|(_, i)| i)
+            .collect())
+    }
+
+    /// [`Self::instances`] with each one's id in the files (stable over the sequence, so
+    /// it identifies the same person or item from frame to frame).
+    ///
+    /// # Errors
+    /// As [`Self::instances`].
+    pub fn identified(
+        &self,
+        timestamp_s: f64,
+        max_difference_s: f64,
+    ) -> Result<Vec<(u16, Instance)>> {
         let (path, ids) = self.ids(timestamp_s, max_difference_s)?;
         let mut present: BTreeMap<u16, Vec<usize>> = BTreeMap::new();
         for (p, id) in ids.as_slice().iter().enumerate() {
@@ -156,11 +173,14 @@ impl PrecomputedMasks {
             for p in pixels {
                 mask.as_mut_slice()[p] = true;
             }
-            out.push(Instance {
-                class,
-                mask,
-                score: 1.0,
-            });
+            out.push((
+                id,
+                Instance {
+                    class,
+                    mask,
+                    score: 1.0,
+                },
+            ));
         }
         Ok(out)
     }

@@ -103,6 +103,8 @@ pub struct PipelineConfig {
     pub recovery: RecoveryConfig,
     /// Rigid items: found by motion segmentation, mapped and moved (`[items]`, §IV-B).
     pub items: ItemsConfig,
+    /// Humans: each person instance mapped on a fitted body (`[humans]`, §IV-A).
+    pub humans: mapping_fg::HumanConfig,
 }
 
 /// Rigid items (TOML section `[items]`, §IV-B): moving pixels are found by motion
@@ -134,6 +136,7 @@ impl Default for PipelineConfig {
             mapping: MappingConfig::default(),
             recovery: RecoveryConfig::default(),
             items: ItemsConfig::default(),
+            humans: mapping_fg::HumanConfig::default(),
         }
     }
 }

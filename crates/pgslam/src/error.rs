@@ -33,9 +33,9 @@ pub enum Error {
     /// A dynamic-mask source failed.
     #[error(transparent)]
     Perception(#[from] perception::Error),
-    /// A rigid item's map or motion failed.
+    /// A foreground map (a rigid item's or a human's) failed.
     #[error(transparent)]
-    Items(#[from] mapping_fg::Error),
+    Foreground(#[from] mapping_fg::Error),
     /// A metric could not be computed (no timestamps pair with the ground truth, …).
     #[error(transparent)]
     Metric(#[from] eval::Error),

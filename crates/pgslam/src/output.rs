@@ -15,13 +15,14 @@ use crate::{Error, Pipeline, PipelineConfig, Result, Run, RunSummary};
 
 /// What a run writes into its folder (files and the `--save-masks` folder); `NAME.tmp` of
 /// each may be left by a run that was killed.
-const RUN_ENTRIES: [&str; 10] = [
+const RUN_ENTRIES: [&str; 11] = [
     "config.toml",
     "summary.json",
     "trajectory.txt",
     "map.ply",
     "masks",
     "objects",
+    "humans",
     "trajectory.svg",
     "stages.svg",
     "keyframes.json",
@@ -29,7 +30,7 @@ const RUN_ENTRIES: [&str; 10] = [
 ];
 
 /// What each file or folder of a run folder is, in the order [`outputs`] lists them.
-const DESCRIPTIONS: [(&str, &str); 10] = [
+const DESCRIPTIONS: [(&str, &str); 11] = [
     (
         "trajectory.txt",
         "camera poses (world_from_camera), TUM format",
@@ -38,6 +39,10 @@ const DESCRIPTIONS: [(&str, &str); 10] = [
     (
         "objects",
         "rigid items: <id>.txt trajectories (TUM), <id>.ply Gaussians",
+    ),
+    (
+        "humans",
+        "humans: <id>.txt root (pelvis) trajectories (TUM), <id>.jsonl body states, <id>.ply Gaussians",
     ),
     ("summary.json", "status, ATE, fps, time per stage, PSNR"),
     ("config.toml", "every setting of the run"),
@@ -157,16 +162,22 @@ fn write_files(dir: &Path, pipeline: &Pipeline, summary: &RunSummary) -> Result<
     write_atomic(&dir.join("trajectory.txt"), |tmp| {
         Ok(pipeline.trajectory().write_tum(tmp)?)
     })?;
-    write_atomic(&dir.join("map.ply"), |tmp| {
-        Ok(splat_core::ply::write_ply(
-            tmp,
-            &pipeline.background(),
-            splat_core::ply::PlyLayout::Standard,
-        )?)
-    })?;
+    write_cloud(&dir.join("map.ply"), &pipeline.background())?;
     write_items(dir, pipeline)?;
+    write_humans(dir, pipeline)?;
     // The summary last: once it says the run ended, the other files are there.
     write_summary(dir, summary)
+}
+
+/// A Gaussian cloud as a standard 3DGS PLY, written atomically.
+fn write_cloud(path: &Path, cloud: &splat_core::GaussianCloud) -> Result<()> {
+    write_atomic(path, |tmp| {
+        Ok(splat_core::ply::write_ply(
+            tmp,
+            cloud,
+            splat_core::ply::PlyLayout::Standard,
+        )?)
+    })
 }
 
 /// `objects/<id>.txt` and `objects/<id>.ply` of every rigid item (none: no folder).
@@ -186,13 +197,37 @@ fn write_items(dir: &Path, pipeline: &Pipeline) -> Result<()> {
         })?;
         let last = item.trajectory.last().map_or(0.0, |(t, _)| *t);
         let cloud = item.cloud_at(last).expect("an item has a pose");
-        write_atomic(&objects.join(format!("{}.ply", item.id)), |tmp| {
-            Ok(splat_core::ply::write_ply(
-                tmp,
-                &cloud,
-                splat_core::ply::PlyLayout::Standard,
-            )?)
+        write_cloud(&objects.join(format!("{}.ply", item.id)), &cloud)?;
+    }
+    Ok(())
+}
+
+/// `humans/<id>.txt` (the root joint, world_from_root, at each frame the person was fitted
+/// in; TUM format, the world of `trajectory.txt`), `humans/<id>.jsonl` (the body state per
+/// frame) and `humans/<id>.ply` (the Gaussians at the last state); no humans: no folder.
+fn write_humans(dir: &Path, pipeline: &Pipeline) -> Result<()> {
+    let humans = pipeline.humans();
+    if humans.humans().is_empty() {
+        return Ok(());
+    }
+    let folder = dir.join("humans");
+    std::fs::create_dir_all(&folder).map_err(io_error(&folder))?;
+    for h in humans.humans() {
+        let mut trajectory = datasets::Trajectory::default();
+        let mut states = String::new();
+        for s in &h.states {
+            trajectory.push(s.t, s.root());
+            states += &serde_json::to_string(s).expect("a state serialises");
+            states.push('\n');
+        }
+        write_atomic(&folder.join(format!("{}.txt", h.id)), |tmp| {
+            Ok(trajectory.write_tum(tmp)?)
         })?;
+        write_atomic(&folder.join(format!("{}.jsonl", h.id)), |tmp| {
+            std::fs::write(tmp, &states).map_err(io_error(tmp))
+        })?;
+        let cloud = h.cloud_at_state(humans.body(), h.states.len() - 1)?;
+        write_cloud(&folder.join(format!("{}.ply", h.id)), &cloud)?;
     }
     Ok(())
 }

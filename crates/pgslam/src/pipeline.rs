@@ -33,6 +33,9 @@ pub struct StageTimes {
     /// Rigid items (`[items]`): their flow, motion segmentation and maps.
     #[serde(default)]
     pub items_ms: f64,
+    /// Humans (`[humans]`): body fits, eq. 4 and eq. 8.
+    #[serde(default)]
+    pub humans_ms: f64,
 }
 
 /// What happened to one frame.
@@ -100,6 +103,9 @@ pub(crate) struct PipelineState {
     previous: Option<Previous>,
     /// The rigid items (§IV-B).
     items: mapping_fg::Items,
+    /// The humans (§IV-A).
+    #[serde(default)]
+    humans: mapping_fg::Humans,
 }
 
 /// The last tracked frame, as the next frame's flow and item motion need it.
@@ -195,6 +201,7 @@ impl Pipeline {
                 gap: 0,
                 previous: None,
                 items: mapping_fg::Items::new(),
+                humans: mapping_fg::Humans::default(),
             },
             config,
             people_seen: None,
@@ -218,9 +225,21 @@ impl Pipeline {
         self
     }
 
+    /// Fits the humans with `body` (an SMPL model the user supplies, [`smpl::BodyModel::load_npz`])
+    /// instead of [`smpl::open_body`].
+    pub fn with_body_model(mut self, body: std::sync::Arc<smpl::BodyModel>) -> Self {
+        self.state.humans.set_body(body);
+        self
+    }
+
     /// The rigid items found so far (lost ones included).
     pub fn items(&self) -> &[mapping_fg::ItemMap] {
         self.state.items.items()
+    }
+
+    /// The humans found so far (lost ones included), and the body model they are fitted with.
+    pub fn humans(&self) -> &mapping_fg::Humans {
+        &self.state.humans
     }
 
     /// The instances seen in the latest detection, with their stable ids (masks at the
@@ -316,8 +335,12 @@ impl Pipeline {
         self.state.gap = 0;
         let index = self.state.trajectory.len();
         self.state.trajectory.push(frame.timestamp_s, track.pose);
-        // The foreground plugs in here, at the stage-1 pose: the foreground maps (§IV), stage 2
-        // (eq. 14) and the optical-flow constraint (eq. 15–17).
+        // The humans follow at the stage-1 pose; a failed or image-less frame's pose and
+        // colours would corrupt them. Stage 2 (eq. 14) and the dynamic flow constraint
+        // (eq. 17) plug in here.
+        if track.ok && blackout.is_none() {
+            self.map_humans(&frame, track.pose)?;
+        }
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
         // Whatever moved away from where it was mapped leaves Gaussians in free space in front
         // of what its pixels now see; a failed frame's pose is too unsure to judge that.
@@ -493,6 +516,39 @@ impl Pipeline {
             perception::geometric::dilate(&mask, self.config.perception.precomputed_margin_px);
         self.times.items_ms += t.elapsed().as_secs_f64() * 1e3;
         Ok(Some(mask))
+    }
+
+    /// The humans (§IV-A) stepped to `frame` at its stage-1 `pose`, from this frame's person
+    /// instances: the precomputed masks' people when the run has them (their ids are the
+    /// files'), else the detector's tracks when it ran on this frame (between detections
+    /// the humans count the frame as missed).
+    fn map_humans(&mut self, frame: &Frame, pose: Pose) -> Result<()> {
+        let cfg = self.config.humans;
+        if !cfg.enabled {
+            return Ok(());
+        }
+        let t = Instant::now();
+        let (w, h) = frame.depth.size();
+        let people: Vec<(u32, Mask)> = match &self.precomputed {
+            Some(masks) => masks
+                .identified(frame.timestamp_s, PRECOMPUTED_MAX_DIFFERENCE_S)?
+                .into_iter()
+                .filter(|(_, i)| i.class == perception::Class::Person)
+                .filter_map(|(id, i)| Some((u32::from(id), downscale_any(&i.mask, (w, h))?)))
+                .collect(),
+            None if self.people_seen.is_some() => self
+                .latest_instances()
+                .filter(|t| t.class == perception::Class::Person)
+                .map(|t| (t.id, t.mask.clone()))
+                .collect(),
+            None => Vec::new(),
+        };
+        let refs: Vec<(u32, &Mask)> = people.iter().map(|(id, m)| (*id, m)).collect();
+        self.state
+            .humans
+            .update(self.raster.as_mut(), frame, pose, &refs, &cfg)?;
+        self.times.humans_ms += t.elapsed().as_secs_f64() * 1e3;
+        Ok(())
     }
 
     /// The network-free check against the background rendered at `pose`.
@@ -798,7 +854,10 @@ impl Pipeline {
     /// Takes up a checkpoint's state and stage times: the next frame is processed as if the
     /// run had never stopped.
     pub(crate) fn restore(&mut self, state: PipelineState, times: StageTimes) {
+        // A checkpoint holds no body model: the run goes on with the one it was given.
+        let body = self.state.humans.shared_body();
         self.state = state;
+        self.state.humans.set_body(body);
         self.times = times;
     }
 
@@ -832,21 +891,41 @@ impl Pipeline {
         self.state.background.cloud()
     }
 
-    /// Background and rigid items as they were at time `t_s` (each item at its pose of then;
-    /// items not yet born are left out), in the world frame: render it from any camera.
-    pub fn scene_at(&self, t_s: f64) -> GaussianCloud {
+    /// Background, rigid items and humans as they were at time `t_s` (each item at its pose
+    /// of then, each human in its body state of then; those not yet born are left out), in
+    /// the world frame: render it from any camera.
+    ///
+    /// # Errors
+    /// A body model that cannot be posed.
+    pub fn scene_at(&self, t_s: f64) -> Result<GaussianCloud> {
         self.state.scene_at(t_s)
+    }
+
+    /// The humans' Gaussians as they were at `t_s`, in the world frame (object ids are the
+    /// humans' ids; empty when none was there).
+    ///
+    /// # Errors
+    /// A body model that cannot be posed.
+    pub fn scene_humans_at(&self, t_s: f64) -> Result<GaussianCloud> {
+        self.state.humans_at(t_s)
     }
 }
 
 impl PipelineState {
     /// See [`Pipeline::scene_at`].
-    pub(crate) fn scene_at(&self, t_s: f64) -> GaussianCloud {
+    pub(crate) fn scene_at(&self, t_s: f64) -> Result<GaussianCloud> {
         let mut scene = self.background.cloud();
         scene
             .append(&self.items_at(t_s))
             .expect("background and items use SH degree 0");
-        scene
+        scene.append(&self.humans_at(t_s)?)?;
+        Ok(scene)
+    }
+
+    /// The humans' Gaussians as they were at `t_s` (each at its state nearest `t_s`, when
+    /// `t_s` lies within a frame's time of its span), in the world frame.
+    pub(crate) fn humans_at(&self, t_s: f64) -> Result<GaussianCloud> {
+        Ok(self.humans.cloud_at(t_s, HUMAN_MAX_GAP_S)?)
     }
 
     /// See [`Pipeline::render_scene`].
@@ -858,7 +937,7 @@ impl PipelineState {
         intrinsics: &splat_core::Intrinsics,
     ) -> Result<splat_core::Render> {
         let camera = Camera::from_world_pose(*intrinsics, world_from_camera);
-        Ok(raster.render(&self.scene_at(t_s), &camera, &RenderOptions::default())?)
+        Ok(raster.render(&self.scene_at(t_s)?, &camera, &RenderOptions::default())?)
     }
 
     /// See [`Pipeline::scene_items_at`].
@@ -945,6 +1024,10 @@ fn flow_term(
 
 /// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).
 const PRECOMPUTED_MAX_DIFFERENCE_S: f64 = 0.02;
+
+/// A human is drawn at time t when t is within this of its frames (about two frames of a
+/// 30 Hz sensor): outside its span it was not seen, and its body is not extrapolated.
+const HUMAN_MAX_GAP_S: f64 = 0.07;
 
 /// `mask` at `size`, an integer factor smaller: a pixel is set when any pixel of its block is
 /// (a dynamic edge stays dynamic); `None` when the sizes do not divide.

@@ -184,13 +184,14 @@ type Stage = (&'static str, fn(&FrameStages) -> f64, RGBColor);
 /// # Errors
 /// [`Error::Io`] naming the file.
 pub(crate) fn stages(path: &Path, frames: &[FrameStages]) -> Result<()> {
-    let series: [Stage; 7] = [
+    let series: [Stage; 8] = [
         ("io", |f| f.ms.io, RGBColor(120, 120, 120)),
         ("detection", |f| f.ms.detection, RGBColor(230, 120, 0)),
         ("tracking", |f| f.ms.tracking, RGBColor(200, 0, 0)),
         ("masks", |f| f.ms.masks, RGBColor(150, 0, 150)),
         ("flow", |f| f.ms.flow, RGBColor(0, 150, 150)),
         ("items", |f| f.ms.items, RGBColor(0, 160, 0)),
+        ("humans", |f| f.ms.humans, RGBColor(160, 100, 40)),
         ("mapping", |f| f.ms.mapping, RGBColor(0, 0, 200)),
     ];
     let root = SVGBackend::new(path, (1200, 600)).into_drawing_area();

@@ -184,6 +184,9 @@ pub struct StageMs {
     /// Rigid items (`[items]`): their flow, motion segmentation and maps.
     #[serde(default)]
     pub items: f64,
+    /// Humans (`[humans]`): body fits and the photometric updates (eq. 4, 8).
+    #[serde(default)]
+    pub humans: f64,
 }
 
 /// One processed frame's time per stage (`stages.svg`).
@@ -206,8 +209,61 @@ impl StageMs {
             mapping: after.mapping_ms - before.mapping_ms,
             flow: after.flow_ms - before.flow_ms,
             items: after.items_ms - before.items_ms,
+            humans: after.humans_ms - before.humans_ms,
         }
     }
+}
+
+/// The human stage of a run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HumansSummary {
+    /// Humans mapped.
+    pub count: usize,
+    /// Frames with a human state, over all humans.
+    pub states: usize,
+    /// Human-stage time per frame that had a human, ms.
+    pub ms_per_human_frame: f64,
+    /// Gaussians per human.
+    pub gaussians: Vec<usize>,
+    /// The deformation network's parameters and multiply–adds per Gaussian (`None`: off).
+    pub mlp: Option<MlpSummary>,
+}
+
+/// The deformation network's size.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MlpSummary {
+    /// Hidden layers.
+    pub depth: usize,
+    /// Units per hidden layer.
+    pub width: usize,
+    /// Parameters.
+    pub parameters: usize,
+    /// Multiply–adds per Gaussian and forward pass.
+    pub flops_per_gaussian: usize,
+}
+
+fn humans_summary(pipeline: &Pipeline) -> Option<HumansSummary> {
+    let cfg = pipeline.config().humans;
+    if !cfg.enabled {
+        return None;
+    }
+    let humans = pipeline.humans().humans();
+    let states: usize = humans.iter().map(|h| h.states.len()).sum();
+    Some(HumansSummary {
+        count: humans.len(),
+        states,
+        ms_per_human_frame: pipeline.times.humans_ms / states.max(1) as f64,
+        gaussians: humans.iter().map(|h| h.gaussian_count()).collect(),
+        mlp: humans
+            .first()
+            .and_then(|h| h.mlp_size())
+            .map(|(parameters, flops_per_gaussian)| MlpSummary {
+                depth: cfg.mlp.depth,
+                width: cfg.mlp.width,
+                parameters,
+                flops_per_gaussian,
+            }),
+    })
 }
 
 /// One closed loop.
@@ -266,6 +322,9 @@ pub struct RunSummary {
     /// Rigid items found (`objects/<id>.txt`).
     #[serde(default)]
     pub items: usize,
+    /// The humans (`humans/<id>.txt`), when `[humans]` is on.
+    #[serde(default)]
+    pub humans: Option<HumansSummary>,
     /// Local maps.
     pub local_maps: usize,
     /// Loops closed.
@@ -671,8 +730,10 @@ impl Tally {
                 mapping: pipeline.times.mapping_ms,
                 flow: pipeline.times.flow_ms,
                 items: pipeline.times.items_ms,
+                humans: pipeline.times.humans_ms,
             },
             items: pipeline.items().len(),
+            humans: humans_summary(pipeline),
             peak_rss_mib: peak_rss_mib(),
             gaussians: pipeline.local_maps().map(|m| m.cloud.len()).sum(),
             local_maps: pipeline.local_maps().count(),

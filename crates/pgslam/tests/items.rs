@@ -1,5 +1,6 @@
 //! Rigid items in the pipeline (`[items]`): a moving box is found, mapped and followed, its
-//! trajectory written to `objects/<id>.txt`; offline flow that is missing is an error.
+//! trajectory written to `objects/<id>.txt`; offline flow that is missing is an error. Humans
+//! (`[humans]`): a walking person is mapped and written to `humans/<id>.*`.
 
 #![allow(clippy::unwrap_used)]
 
@@ -130,7 +131,7 @@ fn a_moving_box_is_followed_and_written_to_objects() {
         eval::psnr(&out.color, &frame.rgb, Some(&box_mask)).unwrap()
     };
     let (with, without) = (
-        psnr(&run.pipeline.scene_at(t)),
+        psnr(&run.pipeline.scene_at(t).unwrap()),
         psnr(&run.pipeline.background()),
     );
     eprintln!("box pixels at t = {t:.3}: {with:.1} dB with the items, {without:.1} dB without");
@@ -167,5 +168,84 @@ fn missing_offline_flow_is_an_error_naming_the_file() {
         .to_string();
     assert!(e.contains("no-flow") && e.contains(".flo"), "{e}");
     assert!(PrecomputedFlow::open(&dir.join("absent")).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_walking_person_becomes_a_human_and_is_written_to_humans() {
+    let dir = std::env::temp_dir().join(format!("pgslam-humans-{}", std::process::id()));
+    let synth = synthetic::SynthConfig {
+        preset: synthetic::ScenePreset::WalkingHuman,
+        frames: 100,
+        width: 320,
+        height: 240,
+        ..synthetic::SynthConfig::default()
+    };
+    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
+    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let mut cfg = PipelineConfig::default();
+    cfg.perception.network = false;
+    cfg.humans.enabled = true;
+    cfg.resolution = pgslam::Resolution::Full;
+    let pipeline = Pipeline::new(cfg)
+        .unwrap()
+        .with_precomputed_masks(perception::PrecomputedMasks::open(&dir.join("masks")).unwrap());
+    let out = dir.join("run");
+    let opts = RunOptions {
+        results: Some(out.clone()),
+        ..RunOptions::default()
+    };
+    let run = pgslam::run(pipeline, &seq, &opts, &mut |_| ControlFlow::Continue(())).unwrap();
+    let humans = run.pipeline.humans().humans();
+    // The masks' person is instance 1 (walking_human has no items).
+    assert_eq!(humans.len(), 1, "one person, one human");
+    let h = &humans[0];
+    assert_eq!(h.id, 1);
+    assert!(h.states.len() >= 20, "{} states", h.states.len());
+    let summary = run.summary.humans.as_ref().unwrap();
+    assert_eq!((summary.count, summary.states), (1, h.states.len()));
+    assert!(summary.ms_per_human_frame > 0.0 && summary.mlp.is_some());
+    // humans/1.txt: the root per state, TUM format; humans/1.jsonl: one state per line.
+    let written = Trajectory::read_tum(&out.join("humans/1.txt")).unwrap();
+    assert_eq!(written.len(), h.states.len());
+    let lines = std::fs::read_to_string(out.join("humans/1.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(lines.lines().next().unwrap()).unwrap();
+    assert_eq!(first["body_pose"].as_array().unwrap().len(), 23);
+    assert_eq!(lines.lines().count(), h.states.len());
+    assert!(out.join("humans/1.ply").is_file());
+    // The root is where the person is: the written pelvis, put into the synthetic world with
+    // the true first camera, against the generator's root joint.
+    let truth = Trajectory::read_tum(&dir.join("humans.txt")).unwrap();
+    let camera0 = seq.groundtruth.as_ref().unwrap().poses[0];
+    let mut sq = Vec::new();
+    for (t, p) in written.timestamps.iter().zip(&written.poses) {
+        let k = truth
+            .timestamps
+            .iter()
+            .position(|s| (s - t).abs() < 1e-3)
+            .unwrap();
+        sq.push(
+            (camera0.transform_point(p.translation) - truth.poses[k].translation).length_squared(),
+        );
+    }
+    let rmse = (sq.iter().sum::<f64>() / sq.len() as f64).sqrt();
+    eprintln!(
+        "walking_human 100 frames: human root error {:.1} cm",
+        100.0 * rmse
+    );
+    // Measured 2026-12-17: see docs/humans.md. A body fitted to the wrong place (another
+    // surface, the floor) is metres off.
+    assert!(rmse < 0.25, "root RMSE {rmse} m");
+    // The renderable scene holds the human at its times, and not before it was born.
+    let t = h.states.last().unwrap().t;
+    let cloud = run.pipeline.scene_humans_at(t).unwrap();
+    assert_eq!(cloud.len(), h.gaussian_count());
+    assert!(cloud.object_ids.iter().all(|&o| o == 1));
+    assert!(
+        run.pipeline
+            .scene_humans_at(h.states[0].t - 1.0)
+            .unwrap()
+            .is_empty()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -9,10 +9,17 @@ use super::mlp::MlpConfig;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
-    /// Map the people that the person detector or the precomputed masks find.
+    /// Map the people that the person detector or the precomputed masks find. Off by
+    /// default: it does not feed tracking yet (stage 2 is to come), costs about 0.2 s per
+    /// person and frame on 2 cores, and its root trajectories are still 10–16 cm off on the
+    /// synthetic `walking_human` (docs/humans.md).
     pub enabled: bool,
     /// A person instance of fewer pixels with depth begins no human and updates none.
     pub min_pixels: usize,
+    /// A person whose mask touches the image's left or right edge begins no human: a body
+    /// fitted to part of itself is placed far off (measured 30 cm on the synthetic walker
+    /// entering the view); it begins once in view. Updates take cut persons.
+    pub birth_in_view: bool,
     /// Depth points of a person further than this from the median of the instance's depth are
     /// dropped before fitting (m): the masks' edges bleed onto what is behind.
     pub depth_band_m: f32,
@@ -67,8 +74,9 @@ pub struct HumanConfig {
 impl Default for HumanConfig {
     fn default() -> Self {
         Self {
-            enabled: true,
+            enabled: false,
             min_pixels: 400,
+            birth_in_view: true,
             depth_band_m: 0.6,
             fit_points: 500,
             birth_fit_iterations: 25,

@@ -58,6 +58,11 @@ impl Humans {
         &self.body
     }
 
+    /// The body model, shared.
+    pub fn shared_body(&self) -> Arc<BodyModel> {
+        Arc::clone(&self.body)
+    }
+
     /// Every human ever born, lost ones included, in order of birth.
     pub fn humans(&self) -> &[HumanMap] {
         &self.humans

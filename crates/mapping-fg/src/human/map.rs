@@ -121,7 +121,7 @@ impl HumanMap {
     /// A human born from `view`: the body fitted to the person's depth points from several
     /// upright orientations facing the camera's side, Gaussians on its facets coloured from
     /// the image, then eq. 4 on the person's window. `None` when the instance has fewer than
-    /// `min_pixels` points.
+    /// `min_pixels` points, or touches the image's left or right edge with `birth_in_view`.
     ///
     /// # Errors
     /// A render error, or a body model that cannot be posed.
@@ -132,6 +132,9 @@ impl HumanMap {
         view: &PersonView<'_>,
         cfg: &HumanConfig,
     ) -> Result<Option<Self>> {
+        if cfg.birth_in_view && touches_side(view.mask) {
+            return Ok(None);
+        }
         let points = person_points(view, cfg);
         if points.len() < cfg.min_pixels {
             return Ok(None);
@@ -521,6 +524,14 @@ fn pose_features(model: &BodyModel, from: &BodyPose, to: &BodyPose) -> Vec<f64> 
         .collect();
     f.resize(POSE_FEATURES, 0.0);
     f
+}
+
+/// Whether any pixel of `mask` lies on the image's left or right edge: a person entering or
+/// leaving the view. The top and bottom edges do not count, as a camera a few metres away
+/// at head height cuts off the feet of everyone it sees whole otherwise.
+fn touches_side(mask: &Mask) -> bool {
+    let (w, h) = mask.size();
+    (0..h).any(|y| *mask.get(0, y) || *mask.get(w - 1, y))
 }
 
 /// The person's depth points in the world: the mask's pixels with depth, those far from the
