@@ -33,7 +33,12 @@ fn frame(scene: &Scene, k: &Intrinsics, t: f64) -> (Frame, Mask, splat_core::Pos
 fn a_human_map_follows_a_walking_body() {
     let scene = Scene::preset(ScenePreset::WalkingHuman, 7);
     let k = Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).unwrap();
-    let cfg = HumanConfig::default();
+    // At 320×240 the walker touches the image's side from t = 2 s on; the test is about
+    // following a body once born, so it is born there (from the depth it has).
+    let cfg = HumanConfig {
+        birth_in_view: false,
+        ..HumanConfig::default()
+    };
     let mut humans = Humans::default();
     let mut raster = CpuRasterizer;
     let mut errors = Vec::new();
