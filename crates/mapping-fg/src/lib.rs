@@ -35,6 +35,9 @@ pub enum Error {
     /// Inputs that do not fit together (sizes, non-finite poses).
     #[error("{0}")]
     Input(String),
+    /// The body model could not be posed or fitted (a human's map).
+    #[error("body model: {0}")]
+    Body(#[from] smpl::Error),
     /// Too few or degenerate matches for a motion.
     #[error("{0}")]
     Degenerate(String),

@@ -139,6 +139,9 @@ pub struct Pipeline {
     raster: Box<dyn Rasterizer>,
     /// Offline instance masks, when the run was given them.
     precomputed: Option<PrecomputedMasks>,
+    /// The latest frame's precomputed instances with their ids, by timestamp: the dynamic mask
+    /// and the humans both take them, from one read of the file.
+    precomputed_frame: Option<(f64, FrameInstances)>,
     /// The person detector, when `[perception] network` is on.
     persons: Option<PersonDetector>,
     /// Offline optical flow for the items (`pgslam run --flow DIR`) instead of DIS.
@@ -187,6 +190,7 @@ impl Pipeline {
         Ok(Self {
             raster,
             precomputed: None,
+            precomputed_frame: None,
             persons,
             precomputed_flow: None,
             state: PipelineState {
@@ -529,12 +533,11 @@ impl Pipeline {
         }
         let t = Instant::now();
         let (w, h) = frame.depth.size();
-        let people: Vec<(u32, Mask)> = match &self.precomputed {
-            Some(masks) => masks
-                .identified(frame.timestamp_s, PRECOMPUTED_MAX_DIFFERENCE_S)?
-                .into_iter()
+        let people: Vec<(u32, Mask)> = match self.precomputed_instances(frame)? {
+            Some(instances) => instances
+                .iter()
                 .filter(|(_, i)| i.class == perception::Class::Person)
-                .filter_map(|(id, i)| Some((u32::from(id), downscale_any(&i.mask, (w, h))?)))
+                .filter_map(|(id, i)| Some((u32::from(*id), downscale_any(&i.mask, (w, h))?)))
                 .collect(),
             None if self.people_seen.is_some() => self
                 .latest_instances()
@@ -574,14 +577,13 @@ impl Pipeline {
 
     /// Every precomputed instance of the frame's timestamp, at the processing resolution and
     /// with the configured margin.
-    fn precomputed_mask(&self, frame: &Frame) -> Result<Option<Mask>> {
-        let Some(masks) = &self.precomputed else {
+    fn precomputed_mask(&mut self, frame: &Frame) -> Result<Option<Mask>> {
+        let Some(instances) = self.precomputed_instances(frame)? else {
             return Ok(None);
         };
-        let instances = masks.instances(frame.timestamp_s, PRECOMPUTED_MAX_DIFFERENCE_S)?;
         let (w, h) = frame.depth.size();
         let mut all = Image::new(w, h, false);
-        for inst in &instances {
+        for (_, inst) in instances.iter() {
             let m = downscale_any(&inst.mask, (w, h)).ok_or_else(|| {
                 crate::Error::Invalid(format!(
                     "a precomputed mask of {:?} px does not divide into frames of {:?} px",
@@ -597,6 +599,24 @@ impl Pipeline {
             &all,
             self.config.perception.precomputed_margin_px,
         )))
+    }
+
+    /// The precomputed instances of `frame`'s timestamp with their ids (read once per frame);
+    /// `None` without precomputed masks.
+    fn precomputed_instances(&mut self, frame: &Frame) -> Result<Option<FrameInstances>> {
+        let Some(masks) = &self.precomputed else {
+            return Ok(None);
+        };
+        if let Some((t, instances)) = &self.precomputed_frame
+            && *t == frame.timestamp_s
+        {
+            return Ok(Some(std::sync::Arc::clone(instances)));
+        }
+        let instances: std::sync::Arc<[_]> = masks
+            .identified(frame.timestamp_s, PRECOMPUTED_MAX_DIFFERENCE_S)?
+            .into();
+        self.precomputed_frame = Some((frame.timestamp_s, std::sync::Arc::clone(&instances)));
+        Ok(Some(instances))
     }
 
     /// A frame that cannot be localised (or cannot begin the map): no pose, no mapping; the
@@ -1024,6 +1044,9 @@ fn flow_term(
 
 /// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).
 const PRECOMPUTED_MAX_DIFFERENCE_S: f64 = 0.02;
+
+/// One frame's precomputed instances with their ids in the files, shared.
+type FrameInstances = std::sync::Arc<[(u16, Instance)]>;
 
 /// A human is drawn at time t when t is within this of its frames (about two frames of a
 /// 30 Hz sensor): outside its span it was not seen, and its body is not extrapolated.

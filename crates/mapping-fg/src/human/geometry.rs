@@ -8,7 +8,7 @@ use glam::{DMat3, DQuat, DVec3, Quat, Vec3, Vec4};
 use smpl::{BodyModel, BodyPose, FacetBinding, follow_mesh};
 use splat_core::{GaussianCloud, Pose, Twist};
 
-use crate::{Error, Result};
+use crate::Result;
 
 /// The body-bound Gaussians of a human: their shared attributes at rest.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -26,10 +26,8 @@ pub(crate) struct Body {
 /// The network's deformation of one frame: Δμ and ΔR (axis-angle) per Gaussian, body frame.
 pub(crate) type Deformation = Mat<f64>;
 
-/// How a posed cloud was built, for [`Posed::chain`].
-pub(crate) struct Posed {
-    /// The Gaussians in the world.
-    pub(crate) cloud: GaussianCloud,
+/// How a posed cloud was built, for [`Trace::chain`].
+pub(crate) struct Trace {
     /// Rotations after skinning, before the network.
     skinned_rotations: Vec<Quat>,
     /// Centres after the network, before the root correction.
@@ -49,11 +47,7 @@ pub(crate) struct Chain {
 /// The pelvis in the world: SMPL rotates the body about it, so a correction about it leaves
 /// the translation and rotation separable.
 pub(crate) fn pelvis(model: &BodyModel, pose: &BodyPose) -> Result<DVec3> {
-    Ok(model.pose(pose).map_err(smpl_error)?.joints[0])
-}
-
-pub(crate) fn smpl_error(e: smpl::Error) -> Error {
-    Error::Input(format!("body model: {e}"))
+    Ok(model.pose(pose)?.joints[0])
 }
 
 /// `pose` with the rigid correction `(rotation, translation)` about its pelvis folded in.
@@ -67,17 +61,18 @@ pub(crate) fn corrected(pose: &BodyPose, correction: &Pose) -> BodyPose {
 
 impl Body {
     /// The Gaussians at `pose` (world), deformed by `deformation` when given, then moved by
-    /// `correction` (a rotation and translation about the pelvis, identity for none).
+    /// `correction` (a rotation and translation about the pelvis, identity for none), and
+    /// how they were built.
     pub(crate) fn posed(
         &self,
         model: &BodyModel,
         pose: &BodyPose,
         deformation: Option<&Deformation>,
         correction: &Pose,
-    ) -> Result<Posed> {
+    ) -> Result<(GaussianCloud, Trace)> {
         let mut pose = pose.clone();
         pose.betas.clone_from(&self.betas);
-        let body = model.pose(&pose).map_err(smpl_error)?;
+        let body = model.pose(&pose)?;
         let mut cloud = self.canonical.clone();
         follow_mesh(
             &mut cloud,
@@ -111,13 +106,13 @@ impl Body {
             *out = (rq * (*m - centre) + centre + rt).as_vec3();
             *q = rq.as_quat() * *q;
         }
-        Ok(Posed {
-            cloud,
+        let trace = Trace {
             skinned_rotations,
             deformed_means,
             root_rotation,
             correction: (rq, rt, centre),
-        })
+        };
+        Ok((cloud, trace))
     }
 }
 
@@ -136,23 +131,28 @@ fn between(g: Vec4, a: Quat, b: Quat) -> DVec3 {
     DVec3::new(e(Vec3::X), e(Vec3::Y), e(Vec3::Z))
 }
 
-impl Posed {
-    /// The chain rule from the renderer's gradients on the world centres and rotations to the
-    /// network's outputs (body frame) and the root correction (a left twist about the
-    /// pelvis: translation ρ, rotation φ).
-    pub(crate) fn chain(&self, d_means: &[Vec3], d_rotations: &[Vec4]) -> Chain {
+impl Trace {
+    /// The chain rule from the renderer's gradients on the world centres and rotations of
+    /// `cloud` (the cloud this trace built) to the network's outputs (body frame) and the
+    /// root correction (a left twist about the pelvis: translation ρ, rotation φ).
+    pub(crate) fn chain(
+        &self,
+        cloud: &GaussianCloud,
+        d_means: &[Vec3],
+        d_rotations: &[Vec4],
+    ) -> Chain {
         let (rq, _, centre) = self.correction;
         let rm = DMat3::from_quat(rq);
         let to_body = self.root_rotation.transpose() * rm.transpose();
         let to_root = self.root_rotation.transpose();
-        let mut outputs = Mat::zeros(self.cloud.len(), 6);
+        let mut outputs = Mat::zeros(cloud.len(), 6);
         let (mut rho, mut phi) = (DVec3::ZERO, DVec3::ZERO);
-        for k in 0..self.cloud.len() {
+        for k in 0..cloud.len() {
             let gm = d_means[k].as_dvec3();
             let gq = d_rotations[k];
             rho += gm;
             phi += (rm * (self.deformed_means[k] - centre)).cross(gm);
-            phi += between(gq, Quat::IDENTITY, self.cloud.rotations[k]);
+            phi += between(gq, Quat::IDENTITY, cloud.rotations[k]);
             let dm = to_body * gm;
             let dw = to_root * between(gq, rq.as_quat(), self.skinned_rotations[k]);
             for (j, v) in dm.to_array().into_iter().chain(dw.to_array()).enumerate() {
@@ -192,8 +192,8 @@ mod tests {
     }
 
     /// L = Σ a_k·μ_k + b_k·q_k over a subset of Gaussians, for fixed random a, b.
-    fn loss(posed: &Posed, a: &[Vec3], b: &[Vec4]) -> f64 {
-        let c = &posed.cloud;
+    fn loss(posed: &(GaussianCloud, Trace), a: &[Vec3], b: &[Vec4]) -> f64 {
+        let c = &posed.0;
         (0..a.len())
             .map(|k| {
                 f64::from(a[k].dot(c.means[k * 37]))
@@ -225,7 +225,7 @@ mod tests {
             dm[k * 37] = a[k];
             dq[k * 37] = bq[k];
         }
-        let chain = posed.chain(&dm, &dq);
+        let chain = posed.1.chain(&posed.0, &dm, &dq);
         let h = 1e-3;
         // The network's outputs of a few Gaussians.
         for k in [0usize, 5, 40] {

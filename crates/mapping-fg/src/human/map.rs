@@ -9,7 +9,7 @@ use splat_core::optim::GaussianAdam;
 use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, Rasterizer, RenderOptions, Twist};
 
 use super::HumanConfig;
-use super::geometry::{Body, Deformation, corrected, smpl_error};
+use super::geometry::{Body, Deformation, corrected};
 use super::mlp::{Adam, DeformationMlp, POSE_FEATURES};
 use crate::Result;
 use crate::window::Window;
@@ -140,12 +140,10 @@ impl HumanMap {
             return Ok(None);
         }
         let (pose, rmse) = birth_fit(model, &points, &view.world_from_camera, cfg)?;
-        let shaped = model
-            .pose(&BodyPose {
-                betas: pose.betas.clone(),
-                ..BodyPose::rest(model.n_joints())
-            })
-            .map_err(smpl_error)?;
+        let shaped = model.pose(&BodyPose {
+            betas: pose.betas.clone(),
+            ..BodyPose::rest(model.n_joints())
+        })?;
         let (canonical, bindings) = gaussians_on_facets(
             &shaped.rest_vertices,
             &model.faces,
@@ -215,8 +213,7 @@ impl HumanMap {
                 point_samples: cfg.fit_points,
                 ..FitConfig::default()
             },
-        )
-        .map_err(smpl_error)?;
+        )?;
         let optimize = self.states.len() % cfg.optimize_every.max(1) == 0;
         let opt = if optimize {
             self.optimize(model, raster, &fitted.pose, view, cfg.iterations, true, cfg)?
@@ -272,7 +269,7 @@ impl HumanMap {
         let mut cloud = self
             .body
             .posed(model, &state.pose(), d.as_ref(), &Pose::IDENTITY)?
-            .cloud;
+            .0;
         cloud.object_ids.iter_mut().for_each(|o| *o = self.id);
         Ok(cloud)
     }
@@ -316,11 +313,11 @@ impl HumanMap {
         pose: &BodyPose,
         view: &PersonView<'_>,
     ) -> Result<()> {
-        let posed = self.body.posed(model, pose, None, &Pose::IDENTITY)?;
+        let (posed, _) = self.body.posed(model, pose, None, &Pose::IDENTITY)?;
         let k = view.frame.intrinsics;
         let camera_from_world = view.world_from_camera.inverse();
-        let mut seen = vec![None; posed.cloud.len()];
-        for (s, m) in seen.iter_mut().zip(&posed.cloud.means) {
+        let mut seen = vec![None; posed.len()];
+        for (s, m) in seen.iter_mut().zip(&posed.means) {
             let c = camera_from_world.transform_point(m.as_dvec3());
             if c.z <= 0.05 {
                 continue;
@@ -393,18 +390,18 @@ impl HumanMap {
                         (Some(f), Some(m)) => Some(m.forward(&rest, f)),
                         _ => None,
                     };
-                    let posed = self.body.posed(
+                    let (cloud, trace) = self.body.posed(
                         model,
                         pose,
                         act.as_ref().map(|a| &a.outputs),
                         &correction,
                     )?;
                     (
-                        posed.cloud.clone(),
+                        cloud,
                         &frame,
                         &mask,
                         view.world_from_camera,
-                        Some((posed, act)),
+                        Some((trace, act)),
                     )
                 }
             };
@@ -424,14 +421,14 @@ impl HumanMap {
             let mut grads = raster.backward(&out, &cloud, &l.grads())?;
             self.regularize_scale(&mut grads.log_scales, cfg.scale_weight);
             self.adam.step(&mut self.body.canonical, &grads);
-            let Some((posed, act)) = current else {
+            let Some((trace, act)) = current else {
                 continue;
             };
             loss = l.value;
             if !two_view {
                 continue;
             }
-            let chain = posed.chain(&grads.means, &grads.rotations);
+            let chain = trace.chain(&cloud, &grads.means, &grads.rotations);
             if let (Some(act), Some(mlp)) = (act, self.mlp.as_mut()) {
                 let g = mlp.backward(&act, chain.outputs.as_ref());
                 mlp.apply(&g, cfg.mlp.learning_rate);
@@ -581,7 +578,7 @@ fn birth_fit(
         t.try_normalize().unwrap_or(up.any_orthonormal_vector())
     };
     let rest = BodyPose::rest(model.n_joints());
-    let rest_pelvis = model.pose(&rest).map_err(smpl_error)?.joints[0];
+    let rest_pelvis = model.pose(&rest)?.joints[0];
     let pelvis = centroid + BODY_HALF_DEPTH_M * ray;
     let mut best: Option<(BodyPose, f64)> = None;
     let n = cfg.birth_orientations.max(1);
@@ -606,8 +603,7 @@ fn birth_fit(
                 point_samples: cfg.fit_points,
                 ..FitConfig::default()
             },
-        )
-        .map_err(smpl_error)?;
+        )?;
         let rmse = f.point_rmse_m.unwrap_or(f64::INFINITY);
         if best.as_ref().is_none_or(|b| rmse < b.1) {
             best = Some((f.pose, rmse));

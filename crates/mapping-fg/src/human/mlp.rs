@@ -262,12 +262,20 @@ impl DeformationMlp {
 
     /// A copy with every parameter zero (the gradient accumulator).
     fn zeroed(&self) -> Self {
-        let mut z = self.clone();
-        for l in z.layers_mut() {
-            l.w.iter_mut().for_each(|w| *w = 0.0);
-            l.b.iter_mut().for_each(|b| *b = 0.0);
+        let zero = |l: &Dense| Dense {
+            w: vec![0.0; l.w.len()],
+            b: vec![0.0; l.b.len()],
+            ..*l
+        };
+        Self {
+            frequencies: self.frequencies,
+            first: zero(&self.first),
+            first_pose: zero(&self.first_pose),
+            hidden: self.hidden.iter().map(zero).collect(),
+            heads: zero(&self.heads),
+            // Not the moments: a gradient has none.
+            adam: Adam::default(),
         }
-        z
     }
 
     /// Every parameter, flattened: for each layer its weights then its biases.
