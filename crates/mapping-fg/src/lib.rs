@@ -20,7 +20,9 @@ pub mod human;
 pub mod rigid;
 mod window;
 
-pub use human::{HumanConfig, HumanMap, HumanState, HumanUpdate, Humans, PersonView};
+pub use human::{
+    DeformationMlp, HumanConfig, HumanMap, HumanState, HumanUpdate, Humans, MlpConfig, PersonView,
+};
 pub use rigid::{
     ItemConfig, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views, estimate_motion,
     flow_matches,

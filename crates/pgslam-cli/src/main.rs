@@ -103,6 +103,11 @@ struct RunArgs {
     /// of DIS. A frame without its file stops the run.
     #[arg(long)]
     flow: Option<PathBuf>,
+    /// An SMPL body model (`.npz`, converted once by `models/convert_smpl_pkl.py`) for the
+    /// humans (`[humans] enabled = true`) instead of the licence-free OpenBody. Give it again
+    /// with --resume: a checkpoint holds no body model.
+    #[arg(long, value_name = "FILE.npz")]
+    body: Option<PathBuf>,
     /// Write each frame's dynamic pixels and instances into OUT/masks/ (16-bit PNG: 0 static,
     /// 1 dynamic, 2 + id per tracked instance; classes.json), the layout --masks reads.
     #[arg(long)]
@@ -237,7 +242,12 @@ fn run_source<S: FrameSource>(
         pgslam::prepare_out_dir(&a.out, a.force)?;
         pgslam::write_config(&a.out, &config)?;
     }
-    let mut pipeline = Pipeline::new(config).context("opening the rendering backend")?;
+    let mut pipeline = Pipeline::new(config).context("starting the pipeline")?;
+    if let Some(file) = &a.body {
+        let body = smpl::BodyModel::load_npz(file)
+            .with_context(|| format!("loading the body model {}", file.display()))?;
+        pipeline = pipeline.with_body_model(Arc::new(body));
+    }
     if let Some(dir) = &a.masks {
         let masks = PrecomputedMasks::open(dir)
             .with_context(|| format!("opening the masks in {}", dir.display()))?;

@@ -224,3 +224,49 @@ fn a_depth_blackout_is_reported_as_it_starts_and_ends() {
     assert_eq!(pose_lines(&out).len(), 13);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_body_model_that_cannot_be_read_stops_the_run_naming_the_file() {
+    let dir = scratch("body");
+    let (seq, config) = sequence(&dir, 12);
+    let missing = dir.join("missing.npz");
+    let out = run(
+        &seq,
+        &config,
+        &dir.join("run-missing"),
+        &["--body", missing.to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("missing.npz"),
+        "{err}"
+    );
+    let corrupt = dir.join("corrupt.npz");
+    std::fs::write(&corrupt, b"not a zip").unwrap();
+    let out = run(
+        &seq,
+        &config,
+        &dir.join("run-corrupt"),
+        &["--body", corrupt.to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("corrupt.npz"),
+        "{err}"
+    );
+    // A model in the SMPL layout (OpenBody written as one) is taken.
+    let good = dir.join("body.npz");
+    smpl::open_body().save_npz(&good).unwrap();
+    let out = run(
+        &seq,
+        &config,
+        &dir.join("run-good"),
+        &["--body", good.to_str().unwrap()],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

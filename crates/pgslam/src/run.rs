@@ -225,6 +225,10 @@ pub struct HumansSummary {
     pub ms_per_human_frame: f64,
     /// Gaussians per human.
     pub gaussians: Vec<usize>,
+    /// Mean PSNR of the human regions on the frames left out of the appearance optimisation
+    /// (`[humans] optimize_every` > 1), dB; `None` when none was.
+    #[serde(default)]
+    pub held_out_psnr_db: Option<f64>,
     /// The deformation network's parameters and multiply–adds per Gaussian (`None`: off).
     pub mlp: Option<MlpSummary>,
 }
@@ -254,6 +258,13 @@ fn humans_summary(pipeline: &Pipeline) -> Option<HumansSummary> {
         states,
         ms_per_human_frame: pipeline.times.humans_ms / states.max(1) as f64,
         gaussians: humans.iter().map(|h| h.gaussian_count()).collect(),
+        held_out_psnr_db: {
+            let held: Vec<f64> = humans
+                .iter()
+                .flat_map(|h| h.states.iter().filter_map(|s| s.held_out_psnr_db))
+                .collect();
+            (!held.is_empty()).then(|| held.iter().sum::<f64>() / held.len() as f64)
+        },
         mlp: humans
             .first()
             .and_then(|h| h.mlp_size())

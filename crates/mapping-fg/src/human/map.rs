@@ -47,6 +47,10 @@ pub struct HumanState {
     /// λ_P·L_P + λ_D·L_D on the person's pixels at the last iteration of this frame's
     /// optimisation.
     pub loss: Option<f64>,
+    /// On a frame left out of the optimisation (`optimize_every`): PSNR of the human rendered
+    /// at its fitted state against the person's pixels, dB — a view its appearance never saw.
+    #[serde(default)]
+    pub held_out_psnr_db: Option<f64>,
 }
 
 impl HumanState {
@@ -79,6 +83,7 @@ impl HumanState {
             point_rmse_m: rmse,
             optimized: loss.is_finite(),
             loss: loss.is_finite().then_some(loss),
+            held_out_psnr_db: None,
         }
     }
 }
@@ -215,16 +220,22 @@ impl HumanMap {
             },
         )?;
         let optimize = self.states.len() % cfg.optimize_every.max(1) == 0;
-        let opt = if optimize {
-            self.optimize(model, raster, &fitted.pose, view, cfg.iterations, true, cfg)?
+        let (opt, held_out) = if optimize {
+            let opt =
+                self.optimize(model, raster, &fitted.pose, view, cfg.iterations, true, cfg)?;
+            (opt, None)
         } else {
-            Optimized {
+            let none = Optimized {
                 loss: f64::NAN,
                 correction: Pose::IDENTITY,
-            }
+            };
+            (none, self.region_psnr(model, raster, &fitted.pose, view)?)
         };
         self.missing = 0;
         self.record(model, view, &fitted.pose, fitted.point_rmse_m, opt)?;
+        if let Some(s) = self.states.last_mut() {
+            s.held_out_psnr_db = held_out;
+        }
         Ok(true)
     }
 
@@ -449,6 +460,35 @@ impl HumanMap {
             }
         }
         Ok(Optimized { loss, correction })
+    }
+
+    /// PSNR of the human at `pose` (deformed by the network from the last state) against the
+    /// person's pixels of `view`; `None` without a window.
+    fn region_psnr(
+        &self,
+        model: &BodyModel,
+        raster: &mut dyn Rasterizer,
+        pose: &BodyPose,
+        view: &PersonView<'_>,
+    ) -> Result<Option<f64>> {
+        let Some(window) = Window::around_mask(view.mask) else {
+            return Ok(None);
+        };
+        let last = self.states.last().map(HumanState::pose);
+        let d = match (&last, &self.mlp) {
+            (Some(from), Some(_)) => Some(self.deformation(model, from, pose)),
+            _ => None,
+        };
+        let (cloud, _) = self.body.posed(model, pose, d.as_ref(), &Pose::IDENTITY)?;
+        let frame = window.frame(view.frame);
+        let out = raster.render(
+            &cloud,
+            &Camera::from_world_pose(frame.intrinsics, view.world_from_camera),
+            &RenderOptions::default(),
+        )?;
+        let psnr = eval::psnr(&out.color, &frame.rgb, Some(&window.crop(view.mask)))
+            .map_err(|e| crate::Error::Input(format!("human region PSNR: {e}")))?;
+        Ok(Some(psnr))
     }
 
     /// Adds the gradient of the human scale regulariser ½·w·(s̄ − ŝ)² (s in mm, s̄ the mean
