@@ -15,9 +15,17 @@ pub struct RenderArgs {
     /// Time to render, seconds (the processed frame nearest to it); needed unless --keyframes.
     #[arg(long, required_unless_present = "keyframes")]
     time: Option<f64>,
-    /// PNG file to write; needed with --time.
+    /// PNG file to write (with --time).
     #[arg(long, requires = "time")]
     out: Option<PathBuf>,
+    /// Write the foreground Gaussians (rigid items and humans) as they were at --time to this
+    /// PLY file (world frame, 3DGS layout).
+    #[arg(long, requires = "time", value_name = "FILE.ply")]
+    ply: Option<PathBuf>,
+    /// The SMPL body model (`.npz`) the run was given with `pgslam run --body`; without it the
+    /// humans are posed on OpenBody.
+    #[arg(long, value_name = "FILE.npz")]
+    body: Option<PathBuf>,
     /// Render from this `world_from_camera` pose (tx ty tz qx qy qz qw, the TUM order) in place
     /// of the estimated camera at --time.
     #[arg(long, num_args = 7, value_names = ["TX", "TY", "TZ", "QX", "QY", "QZ", "QW"], allow_negative_numbers = true)]
@@ -39,8 +47,27 @@ pub struct RenderArgs {
 pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     let mut saved = SavedRun::open(&a.run_dir, a.backend)
         .with_context(|| format!("reading the run in {}", a.run_dir.display()))?;
-    if let Some(t) = a.time {
-        let out = a.out.as_ref().context("--time needs --out FILE.png")?;
+    if let Some(file) = &a.body {
+        let body = smpl::BodyModel::load_npz(file)
+            .with_context(|| format!("loading the body model {}", file.display()))?;
+        saved = saved.with_body_model(std::sync::Arc::new(body));
+    }
+    if let (Some(t), Some(ply)) = (a.time, &a.ply) {
+        let (t_frame, _) = saved.frame_at(t)?;
+        let cloud = saved.foreground_at(t_frame)?;
+        splat_core::ply::write_ply(ply, &cloud, splat_core::ply::PlyLayout::Standard)
+            .with_context(|| format!("writing {}", ply.display()))?;
+        println!(
+            "wrote the foreground at {t_frame:.6} s ({} Gaussians) to {}",
+            cloud.len(),
+            ply.display()
+        );
+    }
+    if let Some(t) = a.time.filter(|_| a.ply.is_none() || a.out.is_some()) {
+        let out = a
+            .out
+            .as_ref()
+            .context("--time needs --out FILE.png or --ply FILE.ply")?;
         let (t_frame, estimated) = saved.frame_at(t)?;
         let mut pose = match &a.pose {
             Some(p) => given_pose(p)?,

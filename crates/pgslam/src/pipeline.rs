@@ -960,6 +960,18 @@ impl PipelineState {
         Ok(raster.render(&self.scene_at(t_s)?, &camera, &RenderOptions::default())?)
     }
 
+    /// The foreground as it was at `t_s`: the rigid items, then the humans (world frame).
+    pub(crate) fn foreground_at(&self, t_s: f64) -> Result<GaussianCloud> {
+        let mut fg = self.items_at(t_s);
+        fg.append(&self.humans_at(t_s)?)?;
+        Ok(fg)
+    }
+
+    /// Takes the humans' body model (a checkpoint holds none).
+    pub(crate) fn set_body_model(&mut self, body: std::sync::Arc<smpl::BodyModel>) {
+        self.humans.set_body(body);
+    }
+
     /// See [`Pipeline::scene_items_at`].
     pub(crate) fn items_at(&self, t_s: f64) -> GaussianCloud {
         let mut items = GaussianCloud::new();

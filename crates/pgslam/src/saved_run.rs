@@ -108,6 +108,21 @@ impl SavedRun {
             .render_scene(self.raster.as_mut(), t_s, world_from_camera, &intrinsics)
     }
 
+    /// The foreground (rigid items and humans) as it was at `t_s`, in the world frame.
+    ///
+    /// # Errors
+    /// A body model that cannot be posed.
+    pub fn foreground_at(&self, t_s: f64) -> Result<splat_core::GaussianCloud> {
+        self.state.foreground_at(t_s)
+    }
+
+    /// Poses the humans with `body` (the SMPL model the run was given with `--body`) instead
+    /// of OpenBody.
+    pub fn with_body_model(mut self, body: std::sync::Arc<smpl::BodyModel>) -> Self {
+        self.state.set_body_model(body);
+        self
+    }
+
     /// Every keyframe rendered again (background and items at its time) from its pose,
     /// against its input image.
     ///

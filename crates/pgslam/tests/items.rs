@@ -247,5 +247,9 @@ fn a_walking_person_becomes_a_human_and_is_written_to_humans() {
             .unwrap()
             .is_empty()
     );
+    // The saved run (checkpoint.bin at the end) gives the same foreground (`pgslam render
+    // --ply`).
+    let saved = pgslam::SavedRun::open(&out, None).unwrap();
+    assert_eq!(saved.foreground_at(t).unwrap().len(), h.gaussian_count());
     std::fs::remove_dir_all(&dir).unwrap();
 }
