@@ -10,6 +10,7 @@
 //! `<est-dir>/<sequence>.txt` or `<est-dir>/<sequence>/trajectory.txt`. Both score with the
 //! same convention, `eval::AteOptions::TUM` unless the options below change it.
 
+mod ablation;
 mod paper;
 
 use std::path::{Path, PathBuf};
@@ -53,6 +54,17 @@ pub struct EvalArgs {
     /// Largest timestamp difference of a pair, seconds.
     #[arg(long, default_value_t = 0.02)]
     max_diff: f64,
+    /// Runs each sequence under the full method and with each part off (stage 2, the flow
+    /// constraint, the foreground in tracking, the local-map correction) over `--config`,
+    /// and writes `ablation.md` (tables shaped like the paper's Tables II, III and V) and
+    /// `ablation.json`.
+    #[arg(long)]
+    ablation: bool,
+    /// Gives each run the sequence's own `masks/` folder (`pgslam run --masks`): the
+    /// synthetic sequences' exact instance masks, to judge what follows the masks apart
+    /// from the masks' errors.
+    #[arg(long)]
+    sequence_masks: bool,
 }
 
 /// One scored sequence.
@@ -138,18 +150,13 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
         max_difference_s: a.max_diff,
         offset_s: 0.0,
     };
+    if a.ablation {
+        return run_ablation(a, &opts);
+    }
     let mut rows = Vec::new();
     for dir in sequence_dirs(a)? {
-        let seq = Sequence::open(&dir, &OpenOptions::default()).with_context(|| {
-            format!(
-                "opening {} (download it with `cargo xtask download`)",
-                dir.display()
-            )
-        })?;
-        let gt = seq
-            .groundtruth
-            .as_ref()
-            .with_context(|| format!("{}: no ground truth", dir.display()))?;
+        let (seq, gt) = open_with_groundtruth(&dir)?;
+        let gt = &gt;
         let run_dir = a.out.join(&seq.name);
         let est = match &a.est_dir {
             Some(est_dir) => {
@@ -159,7 +166,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
                 est.write_tum(&run_dir.join("trajectory.txt"))?;
                 est
             }
-            None => run_pipeline(&dir, &run_dir, a.config.as_deref())?,
+            None => run_pipeline(&dir, &run_dir, a.config.as_deref(), a.sequence_masks)?,
         };
         let r = ate(gt, &est, &opts)
             .with_context(|| format!("ATE of the estimate for {}", seq.name))?;
@@ -183,9 +190,86 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The sequence in `dir` and its ground truth.
+fn open_with_groundtruth(dir: &Path) -> anyhow::Result<(Sequence, Trajectory)> {
+    let seq = Sequence::open(dir, &OpenOptions::default()).with_context(|| {
+        format!(
+            "opening {} (download it with `cargo xtask download`)",
+            dir.display()
+        )
+    })?;
+    let gt = seq
+        .groundtruth
+        .clone()
+        .with_context(|| format!("{}: no ground truth", dir.display()))?;
+    Ok((seq, gt))
+}
+
+/// `--ablation`: every sequence under every [`ablation::VARIANTS`] configuration, each run
+/// into `<out>/<variant>/<sequence>/`.
+fn run_ablation(a: &EvalArgs, opts: &AteOptions) -> anyhow::Result<()> {
+    if a.est_dir.is_some() {
+        bail!("--ablation runs the pipeline, which --est-dir scoring does not do");
+    }
+    let configs = ablation::write_configs(a.config.as_deref(), &a.out.join("configs"))?;
+    let mut results = Vec::new();
+    for dir in sequence_dirs(a)? {
+        let (seq, gt) = open_with_groundtruth(&dir)?;
+        let mut ate_m = Vec::new();
+        for (v, config) in ablation::VARIANTS.iter().zip(&configs) {
+            let out = a.out.join(v.name).join(&seq.name);
+            let est = run_pipeline(&dir, &out, Some(config), a.sequence_masks)?;
+            let r = ate(&gt, &est, opts)
+                .with_context(|| format!("ATE of {} under {}", seq.name, v.name))?;
+            eprintln!(
+                "{} {}: ATE RMSE {:.2} cm, SD {:.2} cm",
+                seq.name,
+                v.name,
+                100.0 * r.stats.rmse,
+                100.0 * r.stats.std
+            );
+            ate_m.push((r.stats.rmse, r.stats.std));
+        }
+        results.push(ablation::SequenceResults {
+            name: seq.name.clone(),
+            ate_m,
+        });
+    }
+    let json: Vec<serde_json::Value> = results
+        .iter()
+        .map(|r| {
+            let variants: serde_json::Map<String, serde_json::Value> = ablation::VARIANTS
+                .iter()
+                .zip(&r.ate_m)
+                .map(|(v, (rmse, sd))| {
+                    (
+                        v.name.to_string(),
+                        serde_json::json!({"rmse_m": rmse, "sd_m": sd}),
+                    )
+                })
+                .collect();
+            serde_json::json!({"sequence": r.name, "variants": variants})
+        })
+        .collect();
+    std::fs::write(
+        a.out.join("ablation.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    let table = ablation::markdown(&results);
+    std::fs::write(a.out.join("ablation.md"), &table)?;
+    println!("{table}");
+    Ok(())
+}
+
 /// Runs the `pgslam` binary on every frame of the sequence in `dir`, its results into `out`,
 /// and returns its trajectory.
-fn run_pipeline(dir: &Path, out: &Path, config: Option<&Path>) -> anyhow::Result<Trajectory> {
+fn run_pipeline(
+    dir: &Path,
+    out: &Path,
+    config: Option<&Path>,
+    sequence_masks: bool,
+) -> anyhow::Result<Trajectory> {
+    let masks = dir.join("masks");
     let mut args = vec![
         "run".as_ref(),
         dir.as_os_str(),
@@ -196,6 +280,12 @@ fn run_pipeline(dir: &Path, out: &Path, config: Option<&Path>) -> anyhow::Result
     ];
     if let Some(c) = config {
         args.extend(["--config".as_ref(), c.as_os_str()]);
+    }
+    if sequence_masks {
+        if !masks.is_dir() {
+            bail!("--sequence-masks: {} has no masks/ folder", dir.display());
+        }
+        args.extend(["--masks".as_ref(), masks.as_os_str()]);
     }
     crate::pgslam_bin::run(args)?;
     Ok(Trajectory::read_tum(&out.join("trajectory.txt"))?)

@@ -16,6 +16,10 @@ use crate::LocalMap;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MapAlignConfig {
+    /// Whether a finished local map is corrected against the one before it (§V-B, eq. 12);
+    /// off is the paper's "without correction" ablation (Table V). Loop closure uses the
+    /// same alignment and is switched separately (`[mapping.loop_closure]`).
+    pub enabled: bool,
     /// ICP ↔ appearance alternations.
     pub alternations: usize,
     /// ICP iterations per alternation.
@@ -37,6 +41,7 @@ impl Default for MapAlignConfig {
         // ICP stays on: appearance steps of Adam move ΔT by at most ~lr per iteration, so
         // without ICP a loop correction of decimetres is out of reach (docs/tuning.md).
         Self {
+            enabled: true,
             alternations: 2,
             icp_iterations: 10,
             max_distance_m: 0.15,

@@ -155,7 +155,7 @@ impl BackgroundMap {
         self.map_starts.push(frame_index);
         let mut corrections = Vec::new();
         let n = self.finished.len() - 1;
-        if n > 0 {
+        if n > 0 && cfg.align.enabled {
             let delta =
                 align_neighbours(raster, &self.finished[n - 1], &self.finished[n], &cfg.align)?;
             corrections.push(self.correct_from(n, &delta));

@@ -4,14 +4,13 @@ use std::borrow::Cow;
 use std::time::Instant;
 
 use datasets::Trajectory;
-use flow::OpticalFlow;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
 use perception::{
     BackgroundView, Instance, InstanceTracker, PersonDetector, PrecomputedMasks, Track,
     geometric_mask,
 };
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
-use tracking::{CameraTracker, FlowTerm, PreviousView, ResidualTerm};
+use tracking::{CameraTracker, ResidualTerm};
 
 use crate::{Blackout, PipelineConfig, PrecomputedFlow, Resolution, Result};
 
@@ -118,6 +117,9 @@ struct Previous {
 }
 
 /// `Trajectory` (of `datasets`, which has no serde) as its two lists.
+mod flow;
+mod stage_two;
+
 mod trajectory_serde {
     use datasets::Trajectory;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -144,8 +146,11 @@ pub struct Pipeline {
     precomputed_frame: Option<(f64, FrameInstances)>,
     /// The person detector, when `[perception] network` is on.
     persons: Option<PersonDetector>,
-    /// Offline optical flow for the items (`pgslam run --flow DIR`) instead of DIS.
+    /// Offline optical flow (`pgslam run --flow DIR`) instead of DIS.
     precomputed_flow: Option<PrecomputedFlow>,
+    /// The latest frame's observed flow from the last tracked frame, by timestamp: the items
+    /// and both tracking stages take it, from one computation.
+    frame_flow: Option<(f64, std::sync::Arc<::flow::FlowField>)>,
     state: PipelineState,
     /// The people of this frame's detection, when the detector ran on it (the log's
     /// skeletons; not run state, so not checkpointed).
@@ -193,6 +198,7 @@ impl Pipeline {
             precomputed_frame: None,
             persons,
             precomputed_flow: None,
+            frame_flow: None,
             state: PipelineState {
                 tracker: CameraTracker::new(config.tracking),
                 background: BackgroundMap::new(),
@@ -340,10 +346,15 @@ impl Pipeline {
         let index = self.state.trajectory.len();
         self.state.trajectory.push(frame.timestamp_s, track.pose);
         // The humans follow at the stage-1 pose; a failed or image-less frame's pose and
-        // colours would corrupt them. Stage 2 (eq. 14) and the dynamic flow constraint
-        // (eq. 17) plug in here.
+        // colours would corrupt them.
         if track.ok && blackout.is_none() {
             self.map_humans(&frame, track.pose)?;
+            if self.config.tracking.stage_two {
+                track = self.localize_stage_two(&frame, track, dynamic.as_ref())?;
+                if let Some(last) = self.state.trajectory.poses.last_mut() {
+                    *last = track.pose;
+                }
+            }
         }
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
         // Whatever moved away from where it was mapped leaves Gaussians in free space in front
@@ -447,7 +458,7 @@ impl Pipeline {
     /// Keeps `frame` as the first image of the next frame's optical flow, when the flow
     /// constraint or the items need one.
     fn remember(&mut self, frame: &Frame, pose: Pose, people: Option<&Mask>) {
-        if self.config.tracking.flow.enabled || self.config.items.enabled {
+        if self.config.tracking.flow_constraint || self.config.items.enabled {
             self.state.previous = Some(Previous {
                 frame: frame.clone(),
                 pose,
@@ -467,16 +478,9 @@ impl Pipeline {
         }
         let t = Instant::now();
         let k = frame.intrinsics;
-        if let Some(prev) = &self.state.previous {
-            let flow = match &self.precomputed_flow {
-                Some(p) => p.flow(prev.frame.timestamp_s, (k.width, k.height))?,
-                None => flow::forward_backward(
-                    &flow::Dis::new(flow::Preset::Medium),
-                    &prev.frame.rgb,
-                    &frame.rgb,
-                    &flow::ConsistencyConfig::default(),
-                )?,
-            };
+        if let Some(flow) = self.observed_flow(frame)?
+            && let Some(prev) = &self.state.previous
+        {
             let raster = self.raster.as_mut();
             let tracked: Vec<Mask> = self
                 .state
@@ -650,21 +654,29 @@ impl Pipeline {
             .poses
             .last()
             .expect("a pose before any tracked frame");
+        let observed = match (self.state.gap, blackout) {
+            (0, None) if self.config.tracking.flow_constraint => self.observed_flow(frame)?,
+            _ => None,
+        };
         let model = self.state.background.tracking_model();
-        let flow = match (self.state.gap, blackout) {
-            (0, None) => {
+        let flow = match &observed {
+            Some(observed) => {
                 let t = Instant::now();
-                let term = flow_term(
+                let predicted = self.state.tracker.predict().unwrap_or(last);
+                let term = flow::flow_term(
                     self.raster.as_mut(),
                     &self.state,
                     &self.config.tracking.flow,
+                    observed,
                     frame,
                     &model,
+                    None,
+                    predicted,
                 )?;
                 self.times.flow_ms += t.elapsed().as_secs_f64() * 1e3;
                 term
             }
-            _ => None,
+            None => None,
         };
         let mut track = if self.state.gap > 0 {
             None
@@ -994,64 +1006,6 @@ impl PipelineState {
     pub(crate) fn intrinsics(&self) -> Option<splat_core::Intrinsics> {
         self.keyframes().next().map(|kf| kf.frame.intrinsics)
     }
-}
-
-/// The optical-flow constraint between the last tracked frame and `frame` (eq. 15–16), when
-/// `[tracking.flow]` is on: DIS flow, the previous view's top-K contributors, and only
-/// pixels static in the previous frame that land on pixels `frame` keeps for stage 1.
-fn flow_term(
-    raster: &mut dyn Rasterizer,
-    state: &PipelineState,
-    cfg: &tracking::FlowConstraintConfig,
-    frame: &Frame,
-    model: &GaussianCloud,
-) -> Result<Option<FlowTerm>> {
-    let Some(Previous {
-        frame: prev,
-        pose: prev_pose,
-        ..
-    }) = state.previous.as_ref().filter(|_| cfg.enabled)
-    else {
-        return Ok(None);
-    };
-    let observed = flow::Dis::new(flow::Preset::Medium).flow(&prev.rgb, &frame.rgb)?;
-    let render = raster.render(
-        model,
-        &Camera::from_world_pose(prev.intrinsics, *prev_pose),
-        &RenderOptions {
-            top_k: cfg.top_k.max(1),
-            ..RenderOptions::default()
-        },
-    )?;
-    let Some(contributors) = render.contributors else {
-        return Ok(None);
-    };
-    let view = PreviousView {
-        cloud: model,
-        contributors: &contributors,
-        pose: *prev_pose,
-        intrinsics: prev.intrinsics,
-    };
-    let predicted = state.tracker.predict().unwrap_or(*prev_pose);
-    let (w, h) = frame.depth.size();
-    let dynamic = state.dynamic.as_ref().filter(|d| d.size() == (w, h));
-    let term = FlowTerm::new(
-        &view,
-        predicted,
-        |x, y| {
-            if dynamic.is_some_and(|d| *d.get(x, y)) {
-                return None;
-            }
-            let f = observed.get(x, y);
-            let (u, v) = ((x as f32 + f[0]).round(), (y as f32 + f[1]).round());
-            let inside = u >= 0.0 && v >= 0.0 && u < w as f32 && v < h as f32;
-            (inside && *frame.depth.get(u as u32, v as u32) > 0.0).then_some(f)
-        },
-        cfg.stride,
-        cfg.weight,
-        cfg.sigma_px,
-    );
-    Ok(Some(term))
 }
 
 /// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).

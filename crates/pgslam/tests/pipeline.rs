@@ -178,7 +178,19 @@ fn revisiting_an_old_local_map_closes_a_loop() {
 #[test]
 fn the_flow_constraint_tracks_the_demo() {
     let mut cfg = no_network();
-    cfg.tracking.flow.enabled = true;
+    cfg.tracking.flow_constraint = true;
+    flow_constraint_tracks_the_demo(cfg);
+}
+
+#[test]
+fn stage_two_with_the_flow_constraint_tracks_the_demo() {
+    let mut cfg = no_network();
+    cfg.tracking.flow_constraint = true;
+    cfg.tracking.stage_two = true;
+    flow_constraint_tracks_the_demo(cfg);
+}
+
+fn flow_constraint_tracks_the_demo(cfg: PipelineConfig) {
     let demo = DemoRoom::new(30);
     let mut p = Pipeline::new(cfg).unwrap();
     for i in 0..demo.len() {

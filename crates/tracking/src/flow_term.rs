@@ -1,4 +1,4 @@
-//! The optical-flow geometric constraint of the static background (eq. 15–16).
+//! The optical-flow geometric constraint (eq. 15–17).
 //!
 //! A pixel `p` of frame `t` is explained by the Gaussians the renderer blended there (the
 //! top-K `Contributors`, weights `α_k T_k`). Moving the camera to the pose sought for frame
@@ -9,6 +9,10 @@
 //! onto `p`, so that form is not zero when the camera does not move; here the weights are
 //! normalised and each centre's own displacement `q_k(T_{t+1}) − q_k(T_t)` is blended, which
 //! is zero at rest and equals eq. 15 where the centres project onto `p`.
+//!
+//! A dynamic Gaussian (eq. 17) moves between the frames by its own motion too: its centre at
+//! `t + 1` is the foreground map's, given per Gaussian in [`PreviousView::next_means`]; a
+//! static one (eq. 16) stays where it was.
 //!
 //! The residual `(f̃ − f) / σ` per component enters the same Gauss–Newton normal equations as
 //! the photometric/depth term ([`crate::ResidualTerm`]), with the same Huber kernel.
@@ -49,6 +53,11 @@ pub struct PreviousView<'a> {
     pub pose: Pose,
     /// Intrinsics of frames `t` and `t + 1` (the same camera).
     pub intrinsics: Intrinsics,
+    /// Each Gaussian's centre at `t + 1` (world), index-aligned with `cloud`: the dynamic
+    /// ones moved by the foreground's motion (eq. 17). `None`: every Gaussian is static
+    /// (eq. 16). A `None` entry: its motion is unknown, and the pixels it contributes to are
+    /// not constrained.
+    pub next_means: Option<&'a [Option<glam::Vec3>]>,
 }
 
 impl FlowTerm {
@@ -78,15 +87,27 @@ impl FlowTerm {
                 }
                 let mut base = DVec2::ZERO;
                 let mut centres = Vec::with_capacity(weights.len());
+                let mut known = true;
                 for &(id, w) in &weights {
                     let mu = previous.cloud.means[id as usize].as_dvec3();
+                    let next = match previous.next_means {
+                        None => Some(mu),
+                        Some(n) => n.get(id as usize).copied().flatten().map(|m| m.as_dvec3()),
+                    };
+                    let Some(next) = next else {
+                        known = false;
+                        break;
+                    };
                     let w = f64::from(w) / total;
                     let c_prev = prev_from_world.transform_point(mu);
                     if c_prev.z <= 1e-3 {
                         continue;
                     }
                     base += w * project(&k, c_prev);
-                    centres.push((model_from_world.transform_point(mu), w));
+                    centres.push((model_from_world.transform_point(next), w));
+                }
+                if !known {
+                    continue;
                 }
                 samples.push(Sample {
                     pixel: [x, y],
@@ -241,6 +262,7 @@ mod tests {
             contributors: c,
             pose,
             intrinsics: intrinsics(),
+            next_means: None,
         }
     }
 
@@ -299,6 +321,70 @@ mod tests {
         assert!(rest.iter().all(|f| f.length() < 1e-9));
     }
 
+    #[test]
+    fn projected_flow_of_moving_gaussians_is_the_analytic_flow_of_both_motions() {
+        let (cloud, c) = at_rest();
+        let (prev, next) = (Pose::IDENTITY, motion());
+        // The whole wall moves too (eq. 17): a turn and a shift in the world.
+        let object = Pose::exp(Twist {
+            rho: glam::DVec3::new(-0.05, 0.03, 0.02),
+            phi: glam::DVec3::new(0.0, -0.02, 0.01),
+        });
+        let moved: Vec<Option<Vec3>> = cloud
+            .means
+            .iter()
+            .map(|m| Some(object.transform_point(m.as_dvec3()).as_vec3()))
+            .collect();
+        let mut view = view(&cloud, &c, prev);
+        view.next_means = Some(&moved);
+        let term = FlowTerm::new(&view, next, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
+        let flow = term.projected_flow(&Pose::IDENTITY);
+        let k = intrinsics();
+        let depth = CpuRasterizer
+            .render(
+                &cloud,
+                &Camera::from_world_pose(k, prev),
+                &RenderOptions::default(),
+            )
+            .unwrap()
+            .normalized_depth(0.5);
+        let next_from_prev = next.inverse() * object * prev;
+        let mut errors = Vec::new();
+        for (s, f) in term.samples.iter().zip(&flow) {
+            let [x, y] = s.pixel;
+            let d = *depth.get(x, y);
+            if d <= 0.0 {
+                continue;
+            }
+            let p = glam::Vec2::new(x as f32, y as f32);
+            let point = next_from_prev.transform_point(k.unproject(p, d).as_dvec3());
+            let expected = project(&k, point) - p.as_dvec2();
+            errors.push((expected - *f).length());
+        }
+        assert!(errors.len() > 3000, "{} pixels", errors.len());
+        errors.sort_by(f64::total_cmp);
+        let median = errors[errors.len() / 2];
+        let p95 = errors[errors.len() * 95 / 100];
+        assert!(
+            median < 0.05 && p95 < 0.3,
+            "median {median} px, 95th {p95} px"
+        );
+        // A Gaussian of unknown motion takes its pixels out of the constraint.
+        let mut unknown = moved.clone();
+        for m in unknown.iter_mut().step_by(2) {
+            *m = None;
+        }
+        let mut partial = view;
+        partial.next_means = Some(&unknown);
+        let fewer = FlowTerm::new(&partial, next, |_, _| Some([0.0; 2]), 1, 1.0, 1.0);
+        assert!(
+            fewer.len() < term.len() / 4,
+            "{} of {}",
+            fewer.len(),
+            term.len()
+        );
+    }
+
     fn dummy_level() -> Vec<pyramid::Level> {
         pyramid::build(
             Image::new(8, 6, 0.0),
@@ -311,11 +397,24 @@ mod tests {
     #[test]
     fn the_gradient_matches_finite_differences() {
         let (cloud, c) = at_rest();
-        let view = view(&cloud, &c, Pose::IDENTITY);
+        let still = view(&cloud, &c, Pose::IDENTITY);
+        gradient_matches_finite_differences(&still);
+        // Eq. 17: the Gaussians move by their own motion as well.
+        let moved: Vec<Option<Vec3>> = cloud
+            .means
+            .iter()
+            .map(|m| Some(*m + Vec3::new(0.02, -0.01, 0.03)))
+            .collect();
+        let mut dynamic = view(&cloud, &c, Pose::IDENTITY);
+        dynamic.next_means = Some(&moved);
+        gradient_matches_finite_differences(&dynamic);
+    }
+
+    fn gradient_matches_finite_differences(view: &PreviousView<'_>) {
         // Observed flow a little off the projected one, so every residual stays inside the
         // Huber threshold (cost ½ Σ w r², gradient Jᵀ W r).
         let term = FlowTerm::new(
-            &view,
+            view,
             Pose::IDENTITY,
             |x, y| Some([0.3 + 0.001 * x as f32, -0.2 + 0.001 * y as f32]),
             2,

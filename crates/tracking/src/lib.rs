@@ -4,9 +4,12 @@
 //! # Concepts
 //! - **Model view**: the background Gaussians rendered at the predicted pose (colour, depth
 //!   normalised by alpha, alpha); pixels the map does not cover are invalid.
-//! - **Stage 1** (eq. 13): the pose from the background alone. Stage 2 (eq. 14, with the
-//!   foreground) and the optical-flow constraint (eq. 15–17) plug in as further
-//!   [`ResidualTerm`]s.
+//! - **Stage 1** (eq. 13): the pose from the background alone, the dynamic pixels left out.
+//! - **Stage 2** (eq. 14, [`CameraTracker::localize_stage_two`]): the pose again, from stage
+//!   1's, against the background and the foreground maps updated at stage 1's pose.
+//! - **Flow constraint** (eq. 15–17, [`FlowTerm`]): a further [`ResidualTerm`] of either
+//!   stage: the flow of the Gaussians behind each pixel, projected, against the observed
+//!   flow.
 //!
 //! ```text
 //! previous poses ─ constant velocity ─▶ predicted pose ─ render map ─▶ model pyramid ─┐
@@ -51,17 +54,25 @@ pub struct TrackingConfig {
     /// Tracking fails when fewer robust inliers (|r| ≤ 1.345σ) than this fraction of the
     /// possible residuals remain at the finest level.
     pub min_inlier_ratio: f64,
-    /// The optical-flow constraint of the static background (`[tracking.flow]`, eq. 15–16).
+    /// Whether the optical-flow geometric constraint (eq. 15–17) joins stage 1 (the static
+    /// background, eq. 16) and stage 2 (with the foreground's own motion, eq. 17).
+    pub flow_constraint: bool,
+    /// Its options (`[tracking.flow]`).
     pub flow: FlowConstraintConfig,
+    /// Whether stage 2 (eq. 14) realigns the camera from the stage-1 pose once the foreground
+    /// maps are updated.
+    pub stage_two: bool,
+    /// Whether stage 2 uses the foreground (the items and humans rendered with the
+    /// background, their pixels no longer left out); off, stage 2 sees the background alone,
+    /// the "without foreground" ablation.
+    pub foreground: bool,
 }
 
-/// The optical-flow constraint in stage 1 ([`FlowTerm`]); the caller supplies the observed
+/// Options of the optical-flow constraint ([`FlowTerm`]); the caller supplies the observed
 /// flow.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FlowConstraintConfig {
-    /// Whether stage 1 uses it.
-    pub enabled: bool,
     /// Weight of the flow residuals against λ_P and λ_D (all residuals are divided by their
     /// noise scale first).
     pub weight: f64,
@@ -76,7 +87,6 @@ pub struct FlowConstraintConfig {
 impl Default for FlowConstraintConfig {
     fn default() -> Self {
         Self {
-            enabled: false,
             weight: 0.5,
             sigma_px: 1.0,
             stride: 2,
@@ -96,7 +106,10 @@ impl Default for TrackingConfig {
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
             min_inlier_ratio: 0.1,
+            flow_constraint: false,
             flow: FlowConstraintConfig::default(),
+            stage_two: false,
+            foreground: true,
         }
     }
 }
@@ -119,6 +132,9 @@ pub struct CameraTracker {
     pub config: TrackingConfig,
     last: Option<Pose>,
     velocity: Option<Pose>,
+    /// The pose accepted before `last`, so that stage 2 can amend `last`.
+    #[serde(default)]
+    before_last: Option<Pose>,
 }
 
 impl CameraTracker {
@@ -128,6 +144,7 @@ impl CameraTracker {
             config,
             last: None,
             velocity: None,
+            before_last: None,
         }
     }
 
@@ -141,11 +158,13 @@ impl CameraTracker {
     /// relative and unaffected).
     pub fn correct(&mut self, t: &Pose) {
         self.last = self.last.map(|p| *t * p);
+        self.before_last = self.before_last.map(|p| *t * p);
     }
 
     /// Forgets the motion model (after a loss: the velocity may be garbage), keeping the pose.
     pub fn reset_motion(&mut self) {
         self.velocity = None;
+        self.before_last = None;
     }
 
     /// Records an accepted pose.
@@ -153,7 +172,43 @@ impl CameraTracker {
         if let Some(last) = self.last {
             self.velocity = Some(last.inverse() * pose);
         }
+        self.before_last = self.last;
         self.last = Some(pose);
+    }
+
+    /// Replaces the last accepted pose (stage 2's refinement of stage 1's), the velocity
+    /// recomputed from the pose before it.
+    pub fn amend(&mut self, pose: Pose) {
+        self.last = Some(pose);
+        if let Some(before) = self.before_last {
+            self.velocity = Some(before.inverse() * pose);
+        }
+    }
+
+    /// Stage 2 (eq. 14): realigns `frame` from its stage-1 pose `start` against `scene`, the
+    /// background with the foreground maps updated at `start`, with the `extra` terms (the
+    /// flow constraint of eq. 16–17); an accepted result amends the last pose, a failed one
+    /// leaves the tracker as it was (stage 1's pose stands).
+    ///
+    /// The foreground Gaussians are not unknowns of this solve: they were fitted at the
+    /// stage-1 pose just before (eq. 8, eq. 10), so stage 2 and the foreground mapping
+    /// alternate, one round per frame (`docs/tracking.md`).
+    ///
+    /// # Errors
+    /// A render error.
+    pub fn localize_stage_two(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        scene: &GaussianCloud,
+        frame: &Frame,
+        start: Pose,
+        extra: &[&dyn ResidualTerm],
+    ) -> splat_core::Result<TrackResult> {
+        let result = self.align_from(raster, scene, frame, start, self.config.weights, extra)?;
+        if result.ok {
+            self.amend(result.pose);
+        }
+        Ok(result)
     }
 
     /// Localises `frame` against the background `cloud` from the constant-velocity prediction

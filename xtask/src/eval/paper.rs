@@ -45,3 +45,41 @@ pub fn lookup(sequence: &str) -> Option<(f64, f64)> {
         .find(|r| r.0 == key)
         .map(|r| (r.1, r.2))
 }
+
+/// An ablation row of the paper: (dataset, without the part (RMSE, SD), with it), cm.
+pub type AblationRow = (&'static str, (f64, f64), (f64, f64));
+
+/// Table II: the geometric constraint of optical flows.
+pub const TABLE_II: [AblationRow; 3] = [
+    ("Bonn", (8.0, 3.1), (4.8, 1.6)),
+    ("NeuMan", (1.3, 0.4), (0.78, 0.4)),
+    ("TUM", (8.6, 3.5), (6.8, 2.9)),
+];
+
+/// Table III: localisation using the dynamic foreground.
+pub const TABLE_III: [AblationRow; 3] = [
+    ("Bonn", (5.4, 2.2), (4.8, 1.6)),
+    ("NeuMan", (0.96, 0.4), (0.78, 0.4)),
+    ("TUM", (7.6, 3.0), (6.8, 2.9)),
+];
+
+/// Table V: optimisation between neighbouring local maps.
+pub const TABLE_V: [AblationRow; 3] = [
+    ("TUM", (6.2, 2.3), (4.5, 1.8)),
+    ("Bonn", (6.6, 2.4), (6.5, 2.2)),
+    ("NeuMan", (1.5, 0.7), (1.4, 0.6)),
+];
+
+/// The dataset of a sequence folder name: `rgbd_bonn_*` Bonn, `rgbd_dataset_freiburg*` TUM,
+/// a NeuMan scene's name NeuMan; `None` for any other (a synthetic sequence).
+pub fn dataset_of(sequence: &str) -> Option<&'static str> {
+    if sequence.starts_with("rgbd_bonn_") {
+        Some("Bonn")
+    } else if sequence.starts_with("rgbd_dataset_freiburg") {
+        Some("TUM")
+    } else if NEUMAN.iter().any(|r| r.0 == sequence) {
+        Some("NeuMan")
+    } else {
+        None
+    }
+}

@@ -64,6 +64,8 @@ fn scores_estimates_and_writes_a_table_one_shaped_report() {
         align: AlignArg::Se3,
         assoc: AssocArg::Tum,
         max_diff: 0.02,
+        ablation: false,
+        sequence_masks: false,
     };
     run(&args).unwrap();
     let csv = std::fs::read_to_string(root.join("out/results.csv")).unwrap();

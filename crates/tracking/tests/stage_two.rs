@@ -1,0 +1,122 @@
+//! Stage 2 (eq. 14): with the foreground in the model view, the camera pose is recovered
+//! where the background the dynamic mask leaves is too little for stage 1.
+
+#![allow(clippy::unwrap_used)]
+
+use glam::{DVec3, Quat, Vec3};
+use splat_core::{
+    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
+    Twist, render,
+};
+use tracking::{CameraTracker, TrackingConfig};
+
+/// A textured wall and step (as `align_synthetic.rs`) split into the background, a strip
+/// along the top, and a moving item that fills the rest of the view, where it is at frame
+/// t + 1 (its map's pose).
+fn scene() -> (GaussianCloud, GaussianCloud) {
+    let mut rng = fastrand::Rng::with_seed(9);
+    let (mut background, mut item) = (GaussianCloud::new(), GaussianCloud::new());
+    for iy in 0..60 {
+        for ix in 0..80 {
+            let (x, y) = (-1.6 + ix as f32 * 0.04, -1.2 + iy as f32 * 0.04);
+            let z = if x > 0.3 { 2.2 } else { 2.8 } + 0.02 * (rng.f32() - 0.5);
+            let g = GaussianInit {
+                mean: Vec3::new(x, y, z),
+                scale: Vec3::new(0.025, 0.025, 0.005),
+                rotation: Quat::IDENTITY,
+                opacity: 0.95,
+                color: Vec3::new(
+                    0.5 + 0.4 * (x * 21.0).sin() * (y * 27.0).cos(),
+                    0.5 + 0.4 * (x * 13.0 + y * 17.0).sin(),
+                    0.5 + 0.3 * (y * 31.0).sin(),
+                ),
+            };
+            if y < -0.95 {
+                background.push(g);
+            } else {
+                item.push(g);
+            }
+        }
+    }
+    (background, item)
+}
+
+/// The frame at `pose` with seeded uniform noise of σ 0.08 in colour and 2 cm in depth.
+fn observe(cloud: &GaussianCloud, k: Intrinsics, pose: Pose) -> Frame {
+    let out = render(
+        cloud,
+        &Camera::from_world_pose(k, pose),
+        &RenderOptions::default(),
+    )
+    .unwrap();
+    let mut frame = Frame::try_new(0.0, out.color.clone(), out.normalized_depth(0.5), k).unwrap();
+    let mut rng = fastrand::Rng::with_seed(11);
+    let noise = |rng: &mut fastrand::Rng, sigma: f32| sigma * 12f32.sqrt() * (rng.f32() - 0.5);
+    for p in frame.rgb.as_mut_slice() {
+        for c in p.iter_mut() {
+            *c += noise(&mut rng, 0.08);
+        }
+    }
+    for d in frame.depth.as_mut_slice().iter_mut().filter(|d| **d > 0.0) {
+        *d += noise(&mut rng, 0.02);
+    }
+    frame
+}
+
+#[test]
+fn stage_two_recovers_the_pose_stage_one_leaves_biased() {
+    let k = Intrinsics::try_new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap();
+    let (background, item) = scene();
+    let mut all = background.clone();
+    all.append(&item).unwrap();
+    let truth = Pose::IDENTITY;
+    let frame = observe(&all, k, truth);
+    // Stage 1 leaves the item's pixels out (the dynamic mask): 3 % of the view remains.
+    let item_alpha = render(
+        &item,
+        &Camera::from_world_pose(k, truth),
+        &RenderOptions::default(),
+    )
+    .unwrap()
+    .alpha;
+    let mut masked = frame.clone();
+    for (d, a) in masked
+        .depth
+        .as_mut_slice()
+        .iter_mut()
+        .zip(item_alpha.as_slice())
+    {
+        if *a > 0.02 {
+            *d = 0.0;
+        }
+    }
+    let error = |p: &Pose| {
+        let e = p.inverse() * truth;
+        (e.translation.length(), e.angle_rad())
+    };
+    for s in [0.01, 0.02, 0.03] {
+        let predicted = Pose::exp(Twist {
+            rho: DVec3::new(s, -s, 0.0),
+            phi: DVec3::new(0.0, 0.0, s / 3.0),
+        });
+        let mut tracker = CameraTracker::new(TrackingConfig::default());
+        let one = tracker
+            .track(&mut CpuRasterizer, &background, &masked, predicted)
+            .unwrap();
+        let two = tracker
+            .localize_stage_two(&mut CpuRasterizer, &all, &frame, one.pose, &[])
+            .unwrap();
+        let ((t1, r1), (t2, r2)) = (error(&one.pose), error(&two.pose));
+        assert!(one.ok && two.ok, "{one:?} {two:?}");
+        assert!(t1 > 0.005, "stage 1 was not biased here: {t1} m");
+        assert!(
+            t2 < 0.002 && r2 < 0.0015 && t2 < t1 / 3.0,
+            "from {s} m: stage 1 {t1} m {r1} rad, stage 2 {t2} m {r2} rad"
+        );
+        // The tracker continues from stage 2's pose.
+        assert_eq!(
+            tracker.predict().map(|p| p.translation),
+            Some(two.pose.translation)
+        );
+    }
+}
