@@ -11,9 +11,11 @@
 
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
+use splat_core::gaussians::NO_TAG;
 use splat_core::loss::AppearanceWeights;
-use splat_core::{Pose, Twist};
+use splat_core::{Image, Pose, Twist};
 
+use crate::objects::{self, ObjectPrior};
 use crate::pyramid::{Bilinear, Level};
 
 /// Accumulated 6×6 normal equations `H ξ = −g` and the robust cost, in f64.
@@ -43,7 +45,7 @@ impl NormalEquations {
         self.count += 1;
     }
 
-    fn merge(mut self, o: &NormalEquations) -> Self {
+    pub(crate) fn merge(mut self, o: &NormalEquations) -> Self {
         for a in 0..6 {
             self.g[a] += o.g[a];
             for b in 0..6 {
@@ -63,12 +65,56 @@ pub struct LevelPair<'a> {
     pub observed: &'a Level,
     /// Rendered model view (depth normalised by alpha, 0 where the map is empty).
     pub model: &'a Level,
+    /// The foreground object the model view shows at each pixel (its index among the
+    /// solve's objects; [`splat_core::gaussians::NO_TAG`] or any index beyond them is
+    /// background); `None`: all background.
+    pub objects: Option<&'a Image<u32>>,
 }
 
-/// A term of the tracking objective: linearised at `model_from_obs` into normal equations.
+/// A term of the tracking objective: linearised into normal equations.
 pub trait ResidualTerm: Sync {
-    /// Normal equations of this term for the left perturbation of `model_from_obs`.
-    fn linearize(&self, data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations;
+    /// Normal equations of this term's residuals by what explains them: `[0]` the
+    /// background's, for the left perturbation of `model_from_obs`; `[1 + k]` foreground
+    /// object `k`'s, which see the pose `objects[k] · model_from_obs` (the object's rigid
+    /// correction, [`crate::ObjectPrior`]), for the left perturbation of that pose.
+    /// `1 + objects.len()` entries.
+    fn linearize_split(
+        &self,
+        data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations>;
+
+    /// All of this term's residuals as the background's, for the left perturbation of
+    /// `model_from_obs`.
+    fn linearize(&self, data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations {
+        self.linearize_split(data, model_from_obs, &[])
+            .iter()
+            .fold(NormalEquations::default(), |a, b| a.merge(b))
+    }
+}
+
+/// Adds `b` into `a` entry by entry (both `1 + objects` long).
+pub(crate) fn merge_split(
+    mut a: Vec<NormalEquations>,
+    b: &[NormalEquations],
+) -> Vec<NormalEquations> {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x = x.merge(y);
+    }
+    a
+}
+
+/// The object index at the model pixel nearest `uv`, when it is one of `count` objects.
+pub(crate) fn object_at(labels: Option<&Image<u32>>, uv: Vec2, count: usize) -> Option<usize> {
+    let labels = labels.filter(|_| count > 0)?;
+    let (w, h) = labels.size();
+    let (x, y) = (uv.x.round(), uv.y.round());
+    if !(x >= 0.0 && y >= 0.0 && x < w as f32 && y < h as f32) {
+        return None;
+    }
+    let k = *labels.get(x as u32, y as u32) as usize;
+    (k < count).then_some(k)
 }
 
 /// The appearance constraint of eq. 13 as residuals: λ_P·photometric + λ_D·depth.
@@ -109,7 +155,12 @@ pub(crate) fn huber(r: f64, k: f64) -> (f64, f64) {
 }
 
 impl ResidualTerm for PhotometricDepthTerm {
-    fn linearize(&self, data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations {
+    fn linearize_split(
+        &self,
+        data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
         let obs = data.observed;
         let model = data.model;
         let ko = obs.intrinsics;
@@ -118,10 +169,11 @@ impl ResidualTerm for PhotometricDepthTerm {
         let t = model_from_obs.translation;
         let (w, h) = obs.depth.size();
         let rows: Vec<u32> = (0..h).step_by(self.stride as usize).collect();
-        let parts: Vec<NormalEquations> = rows
+        let empty = vec![NormalEquations::default(); 1 + objects.len()];
+        let parts: Vec<Vec<NormalEquations>> = rows
             .par_chunks(8)
             .map(|chunk| {
-                let mut eq = NormalEquations::default();
+                let mut eqs = empty.clone();
                 for &y in chunk {
                     for x in (0..w).step_by(self.stride as usize) {
                         let d = *obs.depth.get(x, y);
@@ -129,11 +181,21 @@ impl ResidualTerm for PhotometricDepthTerm {
                             continue;
                         }
                         let p_obs = ko.unproject(Vec2::new(x as f32, y as f32), d).as_dvec3();
-                        let p = r * p_obs + t;
+                        let mut p = r * p_obs + t;
                         if p.z < 0.05 {
                             continue;
                         }
-                        let uv = km.project(p.as_vec3());
+                        let mut uv = km.project(p.as_vec3());
+                        // A foreground object's pixel sees the pose its correction moves.
+                        let object = object_at(data.objects, uv, objects.len());
+                        if let Some(k) = object {
+                            p = objects[k].transform_point(p);
+                            if p.z < 0.05 {
+                                continue;
+                            }
+                            uv = km.project(p.as_vec3());
+                        }
+                        let eq = &mut eqs[object.map_or(0, |k| k + 1)];
                         // One set of interpolation weights serves all six model images.
                         let Some(at) = Bilinear::at(km.width, km.height, uv.x, uv.y) else {
                             continue;
@@ -177,60 +239,11 @@ impl ResidualTerm for PhotometricDepthTerm {
                         eq.cost += self.weights.lambda_d * cd;
                     }
                 }
-                eq
+                eqs
             })
             .collect();
-        parts
-            .iter()
-            .fold(NormalEquations::default(), |a, b| a.merge(b))
+        parts.iter().fold(empty, |a, b| merge_split(a, b))
     }
-}
-
-/// Solves (H + μ·diag(H)) ξ = −g by Cholesky; `None` if not positive definite.
-fn solve(eq: &NormalEquations, mu: f64) -> Option<[f64; 6]> {
-    let mut a = [[0.0f64; 6]; 6];
-    for i in 0..6 {
-        for j in 0..6 {
-            a[i][j] = if j >= i { eq.h[i][j] } else { eq.h[j][i] };
-        }
-        a[i][i] *= 1.0 + mu;
-        a[i][i] += 1e-9;
-    }
-    // Cholesky in place (lower).
-    for j in 0..6 {
-        let mut s = a[j][j];
-        for k in 0..j {
-            s -= a[j][k] * a[j][k];
-        }
-        if !(s > 0.0) {
-            return None;
-        }
-        a[j][j] = s.sqrt();
-        for i in j + 1..6 {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
-            a[i][j] = s / a[j][j];
-        }
-    }
-    let mut y = [0.0; 6];
-    for i in 0..6 {
-        let mut s = -eq.g[i];
-        for k in 0..i {
-            s -= a[i][k] * y[k];
-        }
-        y[i] = s / a[i][i];
-    }
-    let mut x = [0.0; 6];
-    for i in (0..6).rev() {
-        let mut s = y[i];
-        for k in i + 1..6 {
-            s -= a[k][i] * x[k];
-        }
-        x[i] = s / a[i][i];
-    }
-    Some(x)
 }
 
 /// How the solver stops.
@@ -273,34 +286,87 @@ pub fn align(
     terms: &[&dyn ResidualTerm],
     solver: &SolverConfig,
 ) -> Alignment {
+    align_with_objects(
+        observed,
+        model,
+        None,
+        terms,
+        solver,
+        &ObjectPrior::default(),
+    )
+    .0
+}
+
+/// [`align`] with the foreground objects `labels` marks (per level, finest first) as
+/// unknowns of the solve beside the camera, each held at where its map put it by `prior`
+/// ([`crate::objects`]); returns the alignment and each object's correction.
+pub fn align_with_objects(
+    observed: &[Level],
+    model: &[Level],
+    labels: Option<&[Image<u32>]>,
+    terms: &[&dyn ResidualTerm],
+    solver: &SolverConfig,
+    prior: &ObjectPrior,
+) -> (Alignment, Vec<Pose>) {
+    let count = match labels {
+        Some(l) if !prior.is_fixed() => l
+            .first()
+            .and_then(|l| l.as_slice().iter().filter(|&&k| k != NO_TAG).max())
+            .map_or(0, |&k| k as usize + 1),
+        _ => 0,
+    };
     let mut pose = Pose::IDENTITY;
+    let mut objects = vec![Pose::IDENTITY; count];
     let mut iterations = 0;
     let mut last = NormalEquations::default();
     for level in (0..observed.len().min(model.len())).rev() {
         let pair = LevelPair {
             observed: &observed[level],
             model: &model[level],
+            objects: labels.and_then(|l| l.get(level)),
         };
-        let eval = |p: &Pose| {
-            terms.iter().fold(NormalEquations::default(), |acc, t| {
-                acc.merge(&t.linearize(&pair, p))
-            })
+        let eval = |p: &Pose, objects: &[Pose]| {
+            terms.iter().fold(
+                vec![NormalEquations::default(); 1 + objects.len()],
+                |acc, t| merge_split(acc, &t.linearize_split(&pair, p, objects)),
+            )
         };
-        let mut eq = eval(&pose);
+        // The mean robust cost per residual, the objects' prior included.
+        let mean = |eqs: &[NormalEquations], objects: &[Pose]| {
+            let all = eqs
+                .iter()
+                .fold(NormalEquations::default(), |a, b| a.merge(b));
+            (
+                (all.cost + prior.cost(objects)) / all.count.max(1) as f64,
+                all,
+            )
+        };
+        let mut eqs = eval(&pose, &objects);
         let mut mu = 1e-4;
         for _ in 0..solver.max_iterations {
             iterations += 1;
-            let Some(xi) = solve(&eq, mu) else { break };
-            let step = Twist::from_array(xi);
+            let Some((step, steps)) = objects::solve(&eqs, &objects, prior, mu) else {
+                break;
+            };
             let candidate = pose.perturbed(step);
-            let next = eval(&candidate);
+            let moved: Vec<Pose> = objects
+                .iter()
+                .zip(&steps)
+                .map(|(a, s)| a.perturbed(*s))
+                .collect();
+            let next = eval(&candidate, &moved);
             // Accept only steps that lower the mean robust cost (LM).
-            let mean = |e: &NormalEquations| e.cost / e.count.max(1) as f64;
-            if next.count > 0 && mean(&next) <= mean(&eq) {
+            let (now, _) = mean(&eqs, &objects);
+            let (after, all) = mean(&next, &moved);
+            if all.count > 0 && after <= now {
                 pose = candidate;
-                eq = next;
+                objects = moved;
+                eqs = next;
                 mu = (mu * 0.3).max(1e-7);
-                if step.rho.length() < solver.min_update && step.phi.length() < solver.min_update {
+                let small = |t: &Twist| {
+                    t.rho.length() < solver.min_update && t.phi.length() < solver.min_update
+                };
+                if small(&step) && steps.iter().all(small) {
                     break;
                 }
             } else {
@@ -310,7 +376,9 @@ pub fn align(
                 }
             }
         }
-        last = eq;
+        last = eqs
+            .iter()
+            .fold(NormalEquations::default(), |a, b| a.merge(b));
     }
     let valid = observed[0]
         .depth
@@ -319,11 +387,12 @@ pub fn align(
         .filter(|d| **d > 0.0)
         .count()
         .max(1);
-    Alignment {
+    let alignment = Alignment {
         model_from_obs: pose,
         iterations,
         // Two residuals (photometric + depth) per observed pixel with depth.
         inlier_ratio: last.inliers as f64 / (2 * valid) as f64,
         mean_cost: last.cost / last.count.max(1) as f64,
-    }
+    };
+    (alignment, objects)
 }

@@ -18,9 +18,12 @@
 //! the photometric/depth term ([`crate::ResidualTerm`]), with the same Huber kernel.
 
 use glam::{DVec2, DVec3};
+use splat_core::gaussians::NO_TAG;
 use splat_core::{Contributors, GaussianCloud, Intrinsics, Pose};
 
-use crate::align::{HUBER_K, LevelPair, NormalEquations, ResidualTerm, huber};
+use rayon::prelude::*;
+
+use crate::align::{HUBER_K, LevelPair, NormalEquations, ResidualTerm, huber, merge_split};
 
 /// One pixel's constraint: its Gaussians (centres in the model camera frame, normalised
 /// weights), where their blend projected in frame `t`, and the observed flow.
@@ -30,6 +33,9 @@ struct Sample {
     centres: Vec<(DVec3, f64)>,
     base: DVec2,
     observed: DVec2,
+    /// The object tag of the Gaussian with the largest weight (`NO_TAG`: background): the
+    /// foreground object whose correction the sample sees in a stage-2 solve.
+    object: u32,
 }
 
 /// The flow constraint of one frame pair, as a residual term of the stage-1 alignment.
@@ -85,6 +91,10 @@ impl FlowTerm {
                 if !(total > 1e-3) {
                     continue;
                 }
+                let object = weights
+                    .iter()
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .map_or(NO_TAG, |&(id, _)| previous.cloud.object_ids[id as usize]);
                 let mut base = DVec2::ZERO;
                 let mut centres = Vec::with_capacity(weights.len());
                 let mut known = true;
@@ -114,6 +124,7 @@ impl FlowTerm {
                     centres,
                     base,
                     observed: DVec2::new(f64::from(f[0]), f64::from(f[1])),
+                    object,
                 });
             }
         }
@@ -161,48 +172,71 @@ fn project(k: &Intrinsics, c: DVec3) -> DVec2 {
 }
 
 impl ResidualTerm for FlowTerm {
-    fn linearize(&self, _data: &LevelPair<'_>, model_from_obs: &Pose) -> NormalEquations {
-        let obs_from_model = model_from_obs.inverse();
-        let rt = obs_from_model.rotation_matrix();
+    fn linearize_split(
+        &self,
+        _data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
+        // The pose each kind of sample sees (the camera's, or an object's corrected one),
+        // inverted, with the rotation of the pose itself (Rᵀ of the inverse).
+        let seen: Vec<(Pose, glam::DMat3)> = std::iter::once(*model_from_obs)
+            .chain(objects.iter().map(|a| *a * *model_from_obs))
+            .map(|m| (m.inverse(), m.rotation_matrix()))
+            .collect();
         let (fx, fy) = (f64::from(self.intrinsics.fx), f64::from(self.intrinsics.fy));
-        let mut eq = NormalEquations::default();
-        for s in &self.samples {
-            let (mut q, mut ju, mut jv) = (DVec2::ZERO, [0.0; 6], [0.0; 6]);
-            let mut visible = true;
-            for &(c, w) in &s.centres {
-                let p = obs_from_model.transform_point(c);
-                if p.z <= 1e-3 {
-                    visible = false;
-                    break;
-                }
-                q += w * project(&self.intrinsics, p);
-                // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c ≈ M⁻¹ (c − δ_ρ − δ_φ × c),
-                // so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
-                let iz = 1.0 / p.z;
-                let du = DVec3::new(fx * iz, 0.0, -fx * p.x * iz * iz);
-                let dv = DVec3::new(0.0, fy * iz, -fy * p.y * iz * iz);
-                for (row, grad) in [(&mut ju, du), (&mut jv, dv)] {
-                    // grad·Rᵀ = (R grad)ᵀ; grad·Rᵀ[c]× v = (R grad)·(c × v) = ((R grad) × c)·v.
-                    let g = rt.transpose() * grad;
-                    let rot = g.cross(c);
-                    let d = [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z];
-                    for (a, b) in row.iter_mut().zip(d) {
-                        *a += w * b;
+        let empty = vec![NormalEquations::default(); seen.len()];
+        let parts: Vec<Vec<NormalEquations>> = self
+            .samples
+            .par_chunks(256)
+            .map(|chunk| {
+                let mut eqs = empty.clone();
+                for s in chunk {
+                    let index = (s.object as usize)
+                        .checked_add(1)
+                        .filter(|&i| i < seen.len())
+                        .unwrap_or(0);
+                    let (obs_from_model, r) = seen[index];
+                    let eq = &mut eqs[index];
+                    let (mut q, mut ju, mut jv) = (DVec2::ZERO, [0.0; 6], [0.0; 6]);
+                    let mut visible = true;
+                    for &(c, w) in &s.centres {
+                        let p = obs_from_model.transform_point(c);
+                        if p.z <= 1e-3 {
+                            visible = false;
+                            break;
+                        }
+                        q += w * project(&self.intrinsics, p);
+                        // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c
+                        // ≈ M⁻¹ (c − δ_ρ − δ_φ × c), so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
+                        let iz = 1.0 / p.z;
+                        let du = DVec3::new(fx * iz, 0.0, -fx * p.x * iz * iz);
+                        let dv = DVec3::new(0.0, fy * iz, -fy * p.y * iz * iz);
+                        for (row, grad) in [(&mut ju, du), (&mut jv, dv)] {
+                            // grad·Rᵀ = (R grad)ᵀ; grad·Rᵀ[c]× v = ((R grad) × c)·v.
+                            let g = r * grad;
+                            let rot = g.cross(c);
+                            let d = [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z];
+                            for (a, b) in row.iter_mut().zip(d) {
+                                *a += w * b;
+                            }
+                        }
+                    }
+                    if !visible {
+                        continue;
+                    }
+                    let r = (q - s.base - s.observed) / self.sigma_px;
+                    for (j, r) in [(ju, r.x), (jv, r.y)] {
+                        let j = j.map(|v| v / self.sigma_px);
+                        let (w, cost) = huber(r, HUBER_K);
+                        eq.add(&j, r, self.weight * w);
+                        eq.cost += self.weight * cost;
                     }
                 }
-            }
-            if !visible {
-                continue;
-            }
-            let r = (q - s.base - s.observed) / self.sigma_px;
-            for (j, r) in [(ju, r.x), (jv, r.y)] {
-                let j = j.map(|v| v / self.sigma_px);
-                let (w, cost) = huber(r, HUBER_K);
-                eq.add(&j, r, self.weight * w);
-                eq.cost += self.weight * cost;
-            }
-        }
-        eq
+                eqs
+            })
+            .collect();
+        parts.iter().fold(empty, |a, b| merge_split(a, b))
     }
 }
 
@@ -425,6 +459,7 @@ mod tests {
         let pair = LevelPair {
             observed: &level[0],
             model: &level[0],
+            objects: None,
         };
         let at = Pose::exp(Twist {
             rho: glam::DVec3::new(0.002, 0.001, -0.001),
@@ -450,6 +485,93 @@ mod tests {
                 "component {a}: analytic {} numeric {numeric}",
                 eq.g[a]
             );
+        }
+    }
+
+    #[test]
+    fn the_gradients_in_the_camera_and_an_objects_motion_match_finite_differences() {
+        // The left half of the wall is a foreground object (eq. 17) moving by its own
+        // motion; stage 2 solves for its correction A beside the camera.
+        let (mut cloud, c) = at_rest();
+        for (tag, m) in cloud.object_ids.iter_mut().zip(&cloud.means) {
+            *tag = if m.x < 0.0 { 0 } else { NO_TAG };
+        }
+        let moved: Vec<Option<Vec3>> = cloud
+            .means
+            .iter()
+            .map(|m| {
+                Some(if m.x < 0.0 {
+                    *m + Vec3::new(0.03, 0.01, -0.02)
+                } else {
+                    *m
+                })
+            })
+            .collect();
+        let mut dynamic = view(&cloud, &c, Pose::IDENTITY);
+        dynamic.next_means = Some(&moved);
+        let term = FlowTerm::new(
+            &dynamic,
+            Pose::IDENTITY,
+            |x, y| Some([0.3 + 0.001 * x as f32, -0.2 + 0.001 * y as f32]),
+            2,
+            1.0,
+            2.0,
+        );
+        let level = dummy_level();
+        let pair = LevelPair {
+            observed: &level[0],
+            model: &level[0],
+            objects: None,
+        };
+        let camera = Pose::exp(Twist {
+            rho: glam::DVec3::new(0.002, 0.001, -0.001),
+            phi: glam::DVec3::new(-0.001, 0.0005, 0.001),
+        });
+        let object = Pose::exp(Twist {
+            rho: glam::DVec3::new(-0.003, 0.002, 0.001),
+            phi: glam::DVec3::new(0.002, -0.001, 0.0015),
+        });
+        let eqs = term.linearize_split(&pair, &camera, &[object]);
+        assert!(
+            eqs[0].count > 100 && eqs[1].count > 100,
+            "both kinds sampled"
+        );
+        assert!(
+            eqs.iter().all(|e| e.inliers == e.count),
+            "all residuals quadratic"
+        );
+        let cost = |m: &Pose, a: &Pose| {
+            term.linearize_split(&pair, m, &[*a])
+                .iter()
+                .map(|e| e.cost)
+                .sum::<f64>()
+        };
+        // The camera moves the object's pose by Ad(A) ξ; the correction by α.
+        let ad = crate::objects::adjoint(&object);
+        let h = 1e-6;
+        for a in 0..6 {
+            let mut d = [0.0; 6];
+            d[a] = h;
+            let plus = Twist::from_array(d);
+            d[a] = -h;
+            let minus = Twist::from_array(d);
+            let numeric_camera = (cost(&camera.perturbed(plus), &object)
+                - cost(&camera.perturbed(minus), &object))
+                / (2.0 * h);
+            let analytic_camera = eqs[0].g[a] + (0..6).map(|i| ad[i][a] * eqs[1].g[i]).sum::<f64>();
+            let numeric_object = (cost(&camera, &object.perturbed(plus))
+                - cost(&camera, &object.perturbed(minus)))
+                / (2.0 * h);
+            for (what, n, an) in [
+                ("camera", numeric_camera, analytic_camera),
+                ("object", numeric_object, eqs[1].g[a]),
+            ] {
+                let rel = (n - an).abs() / an.abs().max(1e-3);
+                assert!(
+                    rel < 1e-4,
+                    "{what} component {a}: analytic {an} numeric {n}"
+                );
+            }
         }
     }
 

@@ -23,16 +23,20 @@
 mod adam_pose;
 mod align;
 mod flow_term;
+mod objects;
 pub mod pyramid;
 
+use splat_core::gaussians::NO_TAG;
 use splat_core::loss::AppearanceWeights;
-use splat_core::{Camera, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
+use splat_core::{Camera, Contributors, Frame, GaussianCloud, Pose, Rasterizer, RenderOptions};
 
 pub use adam_pose::{AdamPoseConfig, adam_localize};
 pub use align::{
     Alignment, LevelPair, NormalEquations, PhotometricDepthTerm, ResidualTerm, SolverConfig, align,
+    align_with_objects,
 };
 pub use flow_term::{FlowTerm, PreviousView};
+pub use objects::ObjectPrior;
 
 /// Tracking options (TOML section `[tracking]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -66,6 +70,9 @@ pub struct TrackingConfig {
     /// background, their pixels no longer left out); off, stage 2 sees the background alone,
     /// the "without foreground" ablation.
     pub foreground: bool,
+    /// How far stage 2 may move each foreground object off where its map put it
+    /// (`[tracking.foreground_prior]`; σ = 0 holds them fixed).
+    pub foreground_prior: ObjectPrior,
 }
 
 /// Options of the optical-flow constraint ([`FlowTerm`]); the caller supplies the observed
@@ -110,6 +117,7 @@ impl Default for TrackingConfig {
             flow: FlowConstraintConfig::default(),
             stage_two: false,
             foreground: true,
+            foreground_prior: ObjectPrior::default(),
         }
     }
 }
@@ -190,9 +198,9 @@ impl CameraTracker {
     /// flow constraint of eq. 16–17); an accepted result amends the last pose, a failed one
     /// leaves the tracker as it was (stage 1's pose stands).
     ///
-    /// The foreground Gaussians are not unknowns of this solve: they were fitted at the
-    /// stage-1 pose just before (eq. 8, eq. 10), so stage 2 and the foreground mapping
-    /// alternate, one round per frame (`docs/tracking.md`).
+    /// The foreground objects are the Gaussians of `scene` tagged `0..K` in `object_ids`
+    /// (untagged: background). Each gets a rigid correction as an unknown of the solve, held
+    /// at its map's pose by `config.foreground_prior` ([`ObjectPrior`]).
     ///
     /// # Errors
     /// A render error.
@@ -204,7 +212,16 @@ impl CameraTracker {
         start: Pose,
         extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
-        let result = self.align_from(raster, scene, frame, start, self.config.weights, extra)?;
+        let prior = self.config.foreground_prior;
+        let result = self.align_from(
+            raster,
+            scene,
+            frame,
+            start,
+            self.config.weights,
+            extra,
+            Some(&prior),
+        )?;
         if result.ok {
             self.amend(result.pose);
         }
@@ -271,7 +288,7 @@ impl CameraTracker {
         extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
         let predicted = self.predict().unwrap_or(fallback);
-        let result = self.align_from(raster, cloud, frame, predicted, weights, extra)?;
+        let result = self.align_from(raster, cloud, frame, predicted, weights, extra, None)?;
         self.accept(result.pose);
         Ok(result)
     }
@@ -293,7 +310,7 @@ impl CameraTracker {
     ) -> splat_core::Result<Option<TrackResult>> {
         let mut best: Option<TrackResult> = None;
         for &start in candidates {
-            let r = self.align_from(raster, cloud, frame, start, self.config.weights, &[])?;
+            let r = self.align_from(raster, cloud, frame, start, self.config.weights, &[], None)?;
             if r.ok && best.is_none_or(|b| r.alignment.inlier_ratio > b.alignment.inlier_ratio) {
                 best = Some(r);
             }
@@ -305,7 +322,10 @@ impl CameraTracker {
         Ok(best)
     }
 
-    /// Stage 1 from `start`: the pose and whether it passed the inlier check (else `start`).
+    /// The alignment from `start`: the pose and whether it passed the inlier check (else
+    /// `start`); with `objects`, `cloud`'s tagged Gaussians are foreground objects solved
+    /// for under that prior.
+    #[allow(clippy::too_many_arguments)]
     fn align_from(
         &self,
         raster: &mut dyn Rasterizer,
@@ -314,6 +334,7 @@ impl CameraTracker {
         start: Pose,
         weights: AppearanceWeights,
         extra: &[&dyn ResidualTerm],
+        objects: Option<&ObjectPrior>,
     ) -> splat_core::Result<TrackResult> {
         let cfg = &self.config;
         let levels = cfg.pyramid_levels.max(1);
@@ -323,13 +344,23 @@ impl CameraTracker {
             frame.intrinsics,
             levels,
         );
-        let model = model_pyramid(
-            raster,
+        let camera = Camera::from_world_pose(frame.intrinsics, start);
+        let prior = objects.copied().unwrap_or_default();
+        let with_objects = objects.is_some_and(|p| !p.is_fixed());
+        let out = raster.render(
             cloud,
-            &Camera::from_world_pose(frame.intrinsics, start),
-            cfg.min_model_alpha,
-            levels,
+            &camera,
+            &RenderOptions {
+                top_k: usize::from(with_objects),
+                ..RenderOptions::default()
+            },
         )?;
+        let model = model_levels(&out, &camera, cfg.min_model_alpha, levels);
+        let labels = out
+            .contributors
+            .as_ref()
+            .filter(|_| with_objects)
+            .map(|c| pyramid::labels(&object_labels(c, cloud, out.alpha.size()), model.len()));
         let term = PhotometricDepthTerm {
             weights,
             huber_intensity: cfg.huber_intensity,
@@ -338,7 +369,14 @@ impl CameraTracker {
         };
         let mut terms: Vec<&dyn ResidualTerm> = vec![&term];
         terms.extend_from_slice(extra);
-        let alignment = align(&observed, &model, &terms, &cfg.solver);
+        let (alignment, _) = align_with_objects(
+            &observed,
+            &model,
+            labels.as_deref(),
+            &terms,
+            &cfg.solver,
+            &prior,
+        );
         let ok =
             alignment.inlier_ratio >= cfg.min_inlier_ratio && alignment.model_from_obs.is_finite();
         let pose = if ok {
@@ -367,8 +405,35 @@ pub fn model_pyramid(
     levels: usize,
 ) -> splat_core::Result<Vec<pyramid::Level>> {
     let out = raster.render(cloud, camera, &RenderOptions::default())?;
+    Ok(model_levels(&out, camera, min_alpha, levels))
+}
+
+fn model_levels(
+    out: &splat_core::Render,
+    camera: &Camera,
+    min_alpha: f32,
+    levels: usize,
+) -> Vec<pyramid::Level> {
     // Intensity where the map is empty is meaningless; depth there is 0, which excludes it.
     let depth = out.normalized_depth(min_alpha);
     let intensity = pyramid::luminance(&out.color);
-    Ok(pyramid::build(intensity, depth, camera.intrinsics, levels))
+    pyramid::build(intensity, depth, camera.intrinsics, levels)
+}
+
+/// The object tag of each pixel's heaviest Gaussian (`NO_TAG` where none) in a
+/// `size` render.
+fn object_labels(
+    contributors: &Contributors,
+    cloud: &GaussianCloud,
+    (w, h): (u32, u32),
+) -> splat_core::Image<u32> {
+    let mut labels = splat_core::Image::new(w, h, NO_TAG);
+    for y in 0..h {
+        for x in 0..w {
+            if let Some((id, _)) = contributors.pixel(x, y).next() {
+                *labels.get_mut(x, y) = cloud.object_ids[id as usize];
+            }
+        }
+    }
+    labels
 }

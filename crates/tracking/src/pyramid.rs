@@ -109,6 +109,24 @@ pub fn build(
     out
 }
 
+/// `labels` and its halvings by nearest sampling, `levels` in all, finest first (labels do
+/// not average).
+pub fn labels(labels: &Image<u32>, levels: usize) -> Vec<Image<u32>> {
+    let mut out = vec![labels.clone()];
+    while out.len() < levels {
+        let prev = out.last().expect("non-empty");
+        let (w, h) = prev.size();
+        let mut next = Image::new(w / 2, h / 2, 0);
+        for y in 0..h / 2 {
+            for x in 0..w / 2 {
+                *next.get_mut(x, y) = *prev.get(2 * x, 2 * y);
+            }
+        }
+        out.push(next);
+    }
+    out
+}
+
 /// Bilinear interpolation weights at one position, reusable for every image of a level
 /// (intensity, gradients, depth) so they are computed once per residual.
 #[derive(Clone, Copy, Debug)]

@@ -8,7 +8,7 @@ use splat_core::{
     Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
     Twist, render,
 };
-use tracking::{CameraTracker, TrackingConfig};
+use tracking::{CameraTracker, ObjectPrior, TrackingConfig};
 
 /// A textured wall and step (as `align_synthetic.rs`) split into the background, a strip
 /// along the top, and a moving item that fills the rest of the view, where it is at frame
@@ -63,10 +63,12 @@ fn observe(cloud: &GaussianCloud, k: Intrinsics, pose: Pose) -> Frame {
     frame
 }
 
-#[test]
-fn stage_two_recovers_the_pose_stage_one_leaves_biased() {
+/// Stage 1 then stage 2 from three predictions off by 1–3 cm: each one's (translation,
+/// rotation) error, with the foreground item as object 0 under `prior`.
+fn stage_one_and_two(prior: ObjectPrior) -> Vec<[(f64, f64); 2]> {
     let k = Intrinsics::try_new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap();
-    let (background, item) = scene();
+    let (background, mut item) = scene();
+    item.object_ids.iter_mut().for_each(|o| *o = 0);
     let mut all = background.clone();
     all.append(&item).unwrap();
     let truth = Pose::IDENTITY;
@@ -94,29 +96,68 @@ fn stage_two_recovers_the_pose_stage_one_leaves_biased() {
         let e = p.inverse() * truth;
         (e.translation.length(), e.angle_rad())
     };
-    for s in [0.01, 0.02, 0.03] {
-        let predicted = Pose::exp(Twist {
-            rho: DVec3::new(s, -s, 0.0),
-            phi: DVec3::new(0.0, 0.0, s / 3.0),
-        });
-        let mut tracker = CameraTracker::new(TrackingConfig::default());
-        let one = tracker
-            .track(&mut CpuRasterizer, &background, &masked, predicted)
-            .unwrap();
-        let two = tracker
-            .localize_stage_two(&mut CpuRasterizer, &all, &frame, one.pose, &[])
-            .unwrap();
-        let ((t1, r1), (t2, r2)) = (error(&one.pose), error(&two.pose));
-        assert!(one.ok && two.ok, "{one:?} {two:?}");
+    let config = TrackingConfig {
+        foreground_prior: prior,
+        ..TrackingConfig::default()
+    };
+    [0.01, 0.02, 0.03]
+        .iter()
+        .map(|&s| {
+            let predicted = Pose::exp(Twist {
+                rho: DVec3::new(s, -s, 0.0),
+                phi: DVec3::new(0.0, 0.0, s / 3.0),
+            });
+            let mut tracker = CameraTracker::new(config);
+            let one = tracker
+                .track(&mut CpuRasterizer, &background, &masked, predicted)
+                .unwrap();
+            let two = tracker
+                .localize_stage_two(&mut CpuRasterizer, &all, &frame, one.pose, &[])
+                .unwrap();
+            assert!(one.ok && two.ok, "{one:?} {two:?}");
+            // The tracker continues from stage 2's pose.
+            assert_eq!(
+                tracker.predict().map(|p| p.translation),
+                Some(two.pose.translation)
+            );
+            [error(&one.pose), error(&two.pose)]
+        })
+        .collect()
+}
+
+#[test]
+fn stage_two_recovers_the_pose_stage_one_leaves_biased() {
+    let fixed = ObjectPrior {
+        sigma_m: 0.0,
+        sigma_rad: 0.0,
+    };
+    for [(t1, r1), (t2, r2)] in stage_one_and_two(fixed) {
         assert!(t1 > 0.005, "stage 1 was not biased here: {t1} m");
         assert!(
             t2 < 0.002 && r2 < 0.0015 && t2 < t1 / 3.0,
-            "from {s} m: stage 1 {t1} m {r1} rad, stage 2 {t2} m {r2} rad"
-        );
-        // The tracker continues from stage 2's pose.
-        assert_eq!(
-            tracker.predict().map(|p| p.translation),
-            Some(two.pose.translation)
+            "stage 1 {t1} m {r1} rad, stage 2 {t2} m {r2} rad"
         );
     }
+}
+
+#[test]
+fn the_looser_the_foreground_prior_the_less_stage_two_gains() {
+    let mean = |v: &[[(f64, f64); 2]], i: usize| v.iter().map(|e| e[i].0).sum::<f64>() / 3.0;
+    let mut errors = Vec::new();
+    let mut stage_one = 0.0;
+    for sigma in [0.0, 0.001, 0.01, 0.1] {
+        let runs = stage_one_and_two(ObjectPrior {
+            sigma_m: sigma,
+            sigma_rad: sigma,
+        });
+        stage_one = mean(&runs, 0);
+        errors.push(mean(&runs, 1));
+    }
+    // Tied to the world, the item fixes the camera; freed, its correction absorbs its
+    // pixels and stage 2 is left with stage 1's background.
+    assert!(errors.windows(2).all(|w| w[0] < w[1]), "{errors:?}");
+    assert!(
+        errors[3] > 0.6 * stage_one,
+        "{errors:?}, stage 1 {stage_one}"
+    );
 }

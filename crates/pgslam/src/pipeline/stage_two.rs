@@ -3,7 +3,6 @@
 //! foreground together, with the flow constraint of the static (eq. 16) and the dynamic
 //! (eq. 17) Gaussians.
 
-use std::borrow::Cow;
 use std::time::Instant;
 
 use glam::Vec3;
@@ -35,12 +34,16 @@ impl Pipeline {
         } else {
             None
         };
-        let t_now = frame.timestamp_s;
-        let foreground = if cfg.foreground {
-            self.state.foreground_at(t_now)?
+        let then = self.state.previous.as_ref().map(|p| p.frame.timestamp_s);
+        let objects = if cfg.foreground {
+            self.state.updated_objects(then, frame.timestamp_s)?
         } else {
-            GaussianCloud::new()
+            Vec::new()
         };
+        let mut foreground = GaussianCloud::new();
+        for o in &objects {
+            foreground.append(&o.now)?;
+        }
         let mask = match dynamic {
             Some(d) if !foreground.is_empty() => {
                 Some(self.unexplained(d, &foreground, frame, stage_one.pose)?)
@@ -49,31 +52,34 @@ impl Pipeline {
         };
         let input = without(frame, mask.as_ref());
         let background = self.state.background.tracking_model();
-        // The flow of the last frame's pixels: its background and, with the foreground, its
-        // foreground as it was then, moved to where the maps have it now.
-        let flow = match (&self.state.previous, &observed) {
-            (Some(prev), Some(observed)) => {
-                let (then, motion) = if cfg.foreground {
-                    let (s, m) =
-                        self.state
-                            .moving_scene(&background, prev.frame.timestamp_s, t_now)?;
-                    (Cow::Owned(s), Some(m))
-                } else {
-                    (Cow::Borrowed(&*background), None)
-                };
-                let first_dynamic = background.len();
+        let flow = match &observed {
+            Some(observed) => {
+                // The last frame's pixels: the background and the objects as they were then,
+                // each Gaussian moved to where the maps have it now (eq. 16–17).
+                let mut scene_then = background.clone().into_owned();
+                let mut next: Vec<Option<Vec3>> =
+                    background.means.iter().copied().map(Some).collect();
+                for o in &objects {
+                    let Some(was) = &o.then else { continue };
+                    scene_then.append(was)?;
+                    if was.len() == o.now.len() {
+                        next.extend(o.now.means.iter().copied().map(Some));
+                    } else {
+                        next.extend(std::iter::repeat_n(None, was.len()));
+                    }
+                }
                 flow_term(
                     self.raster.as_mut(),
                     &self.state,
                     &cfg.flow,
                     observed,
                     &input,
-                    &then,
-                    motion.as_deref().map(|m| (m, first_dynamic)),
+                    &scene_then,
+                    Some((&next, background.len())),
                     stage_one.pose,
                 )?
             }
-            _ => None,
+            None => None,
         };
         let mut scene = background.into_owned();
         scene.append(&foreground)?;
@@ -113,42 +119,53 @@ impl Pipeline {
     }
 }
 
+/// A foreground object this frame updated, its Gaussians tagged with its index among them.
+struct UpdatedObject {
+    /// Its Gaussians now (world).
+    now: GaussianCloud,
+    /// Its Gaussians at the last tracked frame, when it was mapped then.
+    then: Option<GaussianCloud>,
+}
+
 impl PipelineState {
-    /// The `background` and the foreground as they were at `then`, with each Gaussian's
-    /// centre at `now`: the background's where they were, an item's moved by its pose at
-    /// `now`, a human's from its body state at `now` (`None` for a human with no state
-    /// then: its motion is unknown). Foreground Gaussians come after the background's.
-    pub(super) fn moving_scene(
-        &self,
-        background: &GaussianCloud,
-        then: f64,
-        now: f64,
-    ) -> Result<(GaussianCloud, Vec<Option<Vec3>>)> {
-        let mut scene = background.clone();
-        let mut next: Vec<Option<Vec3>> = background.means.iter().copied().map(Some).collect();
+    /// The items, then the humans, that the frame at `now` updated (one missed now is left
+    /// out: it has moved since its map's state), with their Gaussians at `then`.
+    fn updated_objects(&self, then: Option<f64>, now: f64) -> Result<Vec<UpdatedObject>> {
+        let mut objects = Vec::new();
         for item in self.items.items() {
-            let (Some(a), Some(b)) = (item.cloud_at(then), item.cloud_at(now)) else {
+            if item.trajectory.last().is_none_or(|(t, _)| *t != now) {
+                continue;
+            }
+            let Some(cloud) = item.cloud_at(now) else {
                 continue;
             };
-            scene.append(&a)?;
-            next.extend(b.means.iter().copied().map(Some));
+            objects.push(UpdatedObject {
+                now: cloud,
+                then: then.and_then(|t| item.cloud_at(t)),
+            });
         }
         let body = self.humans.body();
         for human in self.humans.humans() {
-            let Some(k) = human.state_near(then, HUMAN_MAX_GAP_S) else {
+            let Some(k) = human.state_near(now, 0.0) else {
                 continue;
             };
-            let a = human.cloud_at_state(body, k)?;
-            let b = match human.state_near(now, HUMAN_MAX_GAP_S).filter(|&j| j != k) {
-                Some(j) => Some(human.cloud_at_state(body, j)?),
-                None => None,
-            };
-            match b.filter(|b| b.len() == a.len()) {
-                Some(b) => next.extend(b.means.iter().copied().map(Some)),
-                None => next.extend(std::iter::repeat_n(None, a.len())),
-            }
-            scene.append(&a)?;
+            let was = then
+                .and_then(|t| human.state_near(t, HUMAN_MAX_GAP_S))
+                .filter(|&j| j != k)
+                .map(|j| human.cloud_at_state(body, j))
+                .transpose()?;
+            objects.push(UpdatedObject {
+                now: human.cloud_at_state(body, k)?,
+                then: was,
+            });
         }
-        Ok((scene, next))
+        for (index, o) in objects.iter_mut().enumerate() {
+            let tag = index as u32;
+            o.now.object_ids.fill(tag);
+            if let Some(t) = &mut o.then {
+                t.object_ids.fill(tag);
+            }
+        }
+        Ok(objects)
     }
 }
