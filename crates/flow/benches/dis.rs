@@ -1,9 +1,10 @@
 //! Criterion bench of DIS per preset at 640×480 on a procedural texture moved by a sub-pixel
-//! shift: `cargo bench -p flow`. The comparison with OpenCV on real frames is
-//! `bench/flow_vs_opencv.py`.
+//! shift, and of `medium` at 320×240 (the pipeline's default processing resolution, where the
+//! flow constraint runs), forward and both ways: `cargo bench -p flow`. The comparison with
+//! OpenCV on real frames is `bench/flow_vs_opencv.py`.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use flow::{Dis, OpticalFlow, Preset};
+use flow::{ConsistencyConfig, Dis, OpticalFlow, Preset, forward_backward};
 use splat_core::RgbImage;
 
 fn texture(w: u32, h: u32, shift: f32) -> RgbImage {
@@ -37,5 +38,20 @@ fn dis(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, dis);
+fn dis_processing_resolution(c: &mut Criterion) {
+    let (a, b) = (texture(320, 240, 0.0), texture(320, 240, 1.35));
+    let mut group = c.benchmark_group("dis_medium_320x240");
+    group.sample_size(20);
+    let method = Dis::new(Preset::Medium);
+    group.bench_function("forward", |bench| {
+        bench.iter(|| method.flow(&a, &b).expect("flow"))
+    });
+    let consistency = ConsistencyConfig::default();
+    group.bench_function("forward_backward", |bench| {
+        bench.iter(|| forward_backward(&method, &a, &b, &consistency).expect("flow"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, dis, dis_processing_resolution);
 criterion_main!(benches);

@@ -85,14 +85,17 @@ pub fn run(a: &RenderArgs) -> anyhow::Result<()> {
     }
     if a.keyframes {
         let quality = saved.keyframe_quality()?;
-        let n = quality.len().max(1) as f64;
-        let mean = |f: fn(&pgslam::KeyframeQuality) -> f64| quality.iter().map(f).sum::<f64>() / n;
+        // Static metrics average over the keyframes that have static pixels.
+        let mean = |f: fn(&pgslam::KeyframeQuality) -> Option<f64>| {
+            let v: Vec<f64> = quality.iter().filter_map(f).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
         println!(
             "{} keyframes re-rendered: PSNR {:.2} dB (static {:.2} dB), SSIM {:.4} (static {:.4})",
             quality.len(),
-            mean(|q| q.psnr_db),
+            mean(|q| Some(q.psnr_db)),
             mean(|q| q.psnr_static_db),
-            mean(|q| q.ssim),
+            mean(|q| Some(q.ssim)),
             mean(|q| q.ssim_static)
         );
         let path = a.run_dir.join("keyframes.json");

@@ -30,6 +30,13 @@ const RANGES: &[(&str, f64, f64)] = &[
         1.0,
         splat_core::render::MAX_TOP_K as f64,
     ),
+    // σ = 0 fixes the foreground objects; a rotation beyond π means nothing.
+    ("tracking.foreground_prior.sigma_m", 0.0, f64::MAX),
+    (
+        "tracking.foreground_prior.sigma_rad",
+        0.0,
+        std::f64::consts::PI,
+    ),
     ("mapping.window", 1.0, 1e4),
     ("mapping.max_scale_m", f64::MIN_POSITIVE, f64::MAX),
     ("mapping.densify.stride", 1.0, f64::MAX),

@@ -61,8 +61,9 @@ pub struct FrameReport {
 pub struct KeyframePsnr {
     /// Mean over keyframes, all pixels, dB.
     pub mean_db: f64,
-    /// Mean over keyframes, static pixels only (what the background map is meant to explain).
-    pub static_mean_db: f64,
+    /// Mean over keyframes, static pixels only (what the background map is meant to
+    /// explain); keyframes with no static pixel are left out, `None` when all are.
+    pub static_mean_db: Option<f64>,
     /// Keyframes rendered.
     pub keyframes: usize,
 }
@@ -864,16 +865,14 @@ impl Pipeline {
                 &RenderOptions::default(),
             )?;
             all.push(eval::psnr(&out.color, &kf.frame.rgb, None)?);
-            stat.push(eval::psnr(
-                &out.color,
-                &kf.frame.rgb,
-                kf.static_mask.as_ref(),
-            )?);
+            if let Some(mask) = static_pixels(kf) {
+                stat.push(eval::psnr(&out.color, &kf.frame.rgb, mask)?);
+            }
         }
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         Ok((!all.is_empty()).then(|| KeyframePsnr {
             mean_db: mean(&all),
-            static_mean_db: mean(&stat),
+            static_mean_db: (!stat.is_empty()).then(|| mean(&stat)),
             keyframes: all.len(),
         }))
     }
@@ -1008,6 +1007,16 @@ impl PipelineState {
     }
 }
 
+/// A keyframe's static pixels as a metric's mask: `Some(None)` for all pixels (no mask),
+/// `None` when its mask leaves no static pixel (a view filled by people), which no static
+/// metric can score.
+pub(crate) fn static_pixels(kf: &mapping_bg::Keyframe) -> Option<Option<&Mask>> {
+    match &kf.static_mask {
+        Some(m) if !m.as_slice().iter().any(|&s| s) => None,
+        m => Some(m.as_ref()),
+    }
+}
+
 /// Timestamp tolerance of precomputed masks (TUM's colour–depth pairing tolerance).
 const PRECOMPUTED_MAX_DIFFERENCE_S: f64 = 0.02;
 
@@ -1087,4 +1096,34 @@ fn newly_marked(now: &Mask, before: Option<&Mask>) -> f32 {
 fn invert(mask: &Mask) -> Mask {
     let (w, h) = mask.size();
     Image::from_vec(w, h, mask.as_slice().iter().map(|&m| !m).collect()).expect("same size")
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn keyframe(static_mask: Option<Mask>) -> mapping_bg::Keyframe {
+        let k = splat_core::Intrinsics::try_new(4.0, 4.0, 1.5, 1.5, 4, 4).unwrap();
+        let frame =
+            Frame::try_new(0.0, Image::new(4, 4, [0.5; 3]), Image::new(4, 4, 1.0), k).unwrap();
+        mapping_bg::Keyframe {
+            pose: Pose::IDENTITY,
+            frame,
+            static_mask,
+        }
+    }
+
+    #[test]
+    fn a_keyframe_without_static_pixels_has_no_static_metric() {
+        let none = keyframe(Some(Image::new(4, 4, false)));
+        assert!(static_pixels(&none).is_none());
+        let all = keyframe(None);
+        assert_eq!(static_pixels(&all), Some(None));
+        let mut some = Image::new(4, 4, false);
+        *some.get_mut(1, 2) = true;
+        let part = keyframe(Some(some.clone()));
+        assert_eq!(static_pixels(&part), Some(Some(&some)));
+    }
 }

@@ -647,7 +647,7 @@ fn finish<S: FrameSource>(
     match pipeline.keyframe_psnr() {
         Ok(psnr) => {
             summary.keyframe_psnr_db = psnr.map(|p: KeyframePsnr| p.mean_db);
-            summary.keyframe_psnr_static_db = psnr.map(|p| p.static_mean_db);
+            summary.keyframe_psnr_static_db = psnr.and_then(|p| p.static_mean_db);
         }
         Err(e) if complete => return Err(e),
         Err(_) => {}

@@ -33,12 +33,13 @@ pub struct KeyframeQuality {
     pub timestamp_s: f64,
     /// PSNR over all pixels, dB.
     pub psnr_db: f64,
-    /// PSNR over the static pixels (what the background map is meant to explain), dB.
-    pub psnr_static_db: f64,
+    /// PSNR over the static pixels (what the background map is meant to explain), dB;
+    /// `None` for a keyframe with no static pixel.
+    pub psnr_static_db: Option<f64>,
     /// SSIM over all pixels.
     pub ssim: f64,
-    /// SSIM over the static pixels.
-    pub ssim_static: f64,
+    /// SSIM over the static pixels; `None` for a keyframe with no static pixel.
+    pub ssim_static: Option<f64>,
 }
 
 impl SavedRun {
@@ -135,13 +136,17 @@ impl SavedRun {
             let view =
                 self.state
                     .render_scene(self.raster.as_mut(), t, kf.pose, &kf.frame.intrinsics)?;
-            let mask = kf.static_mask.as_ref();
+            let mask = crate::pipeline::static_pixels(kf);
             out.push(KeyframeQuality {
                 timestamp_s: t,
                 psnr_db: eval::psnr(&view.color, &kf.frame.rgb, None)?,
-                psnr_static_db: eval::psnr(&view.color, &kf.frame.rgb, mask)?,
+                psnr_static_db: mask
+                    .map(|m| eval::psnr(&view.color, &kf.frame.rgb, m))
+                    .transpose()?,
                 ssim: eval::ssim(&view.color, &kf.frame.rgb, None)?,
-                ssim_static: eval::ssim(&view.color, &kf.frame.rgb, mask)?,
+                ssim_static: mask
+                    .map(|m| eval::ssim(&view.color, &kf.frame.rgb, m))
+                    .transpose()?,
             });
         }
         Ok(out)
