@@ -163,8 +163,9 @@ pub fn markdown(results: &[SequenceResults]) -> String {
             .filter_map(|r| paper::dataset_of(&r.name))
             .collect();
         for (dataset, without, with) in s.paper.iter().filter(|p| datasets.contains(&p.0)) {
+            // `{:?}` keeps the paper's "8.0" a decimal.
             out += &format!(
-                "| PG-SLAM (paper), {dataset} | {} | {} | {} | {} |\n",
+                "| PG-SLAM (paper), {dataset} | {:?} | {:?} | {:?} | {:?} |\n",
                 without.0, without.1, with.0, with.1
             );
         }
@@ -230,7 +231,7 @@ mod tests {
         );
         assert!(md.contains("| crowd | 1.00 | 0.50 | 1.00 | 0.50 |"), "{md}");
         assert!(
-            md.contains("| PG-SLAM (paper), Bonn | 8 | 3.1 | 4.8 | 1.6 |"),
+            md.contains("| PG-SLAM (paper), Bonn | 8.0 | 3.1 | 4.8 | 1.6 |"),
             "{md}"
         );
         assert!(
