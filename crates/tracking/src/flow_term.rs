@@ -444,27 +444,42 @@ mod tests {
         gradient_matches_finite_differences(&dynamic);
     }
 
-    fn gradient_matches_finite_differences(view: &PreviousView<'_>) {
-        // Observed flow a little off the projected one, so every residual stays inside the
-        // Huber threshold (cost ½ Σ w r², gradient Jᵀ W r).
-        let term = FlowTerm::new(
+    /// The term of `view` (every 2nd pixel, σ 2 px) with observed flow a little off the
+    /// projected one, so every residual stays inside the Huber threshold (cost ½ Σ w r²,
+    /// gradient Jᵀ W r).
+    fn near_term(view: &PreviousView<'_>) -> FlowTerm {
+        FlowTerm::new(
             view,
             Pose::IDENTITY,
             |x, y| Some([0.3 + 0.001 * x as f32, -0.2 + 0.001 * y as f32]),
             2,
             1.0,
             2.0,
-        );
-        let level = dummy_level();
-        let pair = LevelPair {
+        )
+    }
+
+    /// The flow term ignores the pyramid level; any will do.
+    fn pair(level: &[pyramid::Level]) -> LevelPair<'_> {
+        LevelPair {
             observed: &level[0],
             model: &level[0],
             objects: None,
-        };
-        let at = Pose::exp(Twist {
+        }
+    }
+
+    /// A camera a little off the identity, to linearise at.
+    fn near_identity() -> Pose {
+        Pose::exp(Twist {
             rho: glam::DVec3::new(0.002, 0.001, -0.001),
             phi: glam::DVec3::new(-0.001, 0.0005, 0.001),
-        });
+        })
+    }
+
+    fn gradient_matches_finite_differences(view: &PreviousView<'_>) {
+        let term = near_term(view);
+        let level = dummy_level();
+        let pair = pair(&level);
+        let at = near_identity();
         let eq = term.linearize(&pair, &at);
         assert_eq!(eq.inliers, eq.count, "all residuals quadratic");
         let h = 1e-6;
@@ -509,24 +524,10 @@ mod tests {
             .collect();
         let mut dynamic = view(&cloud, &c, Pose::IDENTITY);
         dynamic.next_means = Some(&moved);
-        let term = FlowTerm::new(
-            &dynamic,
-            Pose::IDENTITY,
-            |x, y| Some([0.3 + 0.001 * x as f32, -0.2 + 0.001 * y as f32]),
-            2,
-            1.0,
-            2.0,
-        );
+        let term = near_term(&dynamic);
         let level = dummy_level();
-        let pair = LevelPair {
-            observed: &level[0],
-            model: &level[0],
-            objects: None,
-        };
-        let camera = Pose::exp(Twist {
-            rho: glam::DVec3::new(0.002, 0.001, -0.001),
-            phi: glam::DVec3::new(-0.001, 0.0005, 0.001),
-        });
+        let pair = pair(&level);
+        let camera = near_identity();
         let object = Pose::exp(Twist {
             rho: glam::DVec3::new(-0.003, 0.002, 0.001),
             phi: glam::DVec3::new(0.002, -0.001, 0.0015),

@@ -2,36 +2,19 @@
 
 #![allow(clippy::unwrap_used)]
 
-use glam::{DQuat, DVec3, Quat, Vec3};
+use glam::{DQuat, DVec3};
 use splat_core::{
-    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
-    Twist, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, RenderOptions, Twist, render,
 };
 use tracking::{CameraTracker, TrackingConfig};
 
-/// Two planes (a wall and a step) of overlapping Gaussians with a procedural texture.
-/// Centres are jittered ±1 cm in depth: exactly coplanar overlapping splats change their
-/// front-to-back order with the viewing direction (a 3DGS sorting artefact), which shifts
-/// the visible texture by up to a splat radius and would bias any view-to-view alignment.
+mod common;
+
+/// The shared wall and step (`common::wall_and_step`).
 fn scene() -> GaussianCloud {
-    let mut rng = fastrand::Rng::with_seed(3);
     let mut c = GaussianCloud::new();
-    for iy in 0..60 {
-        for ix in 0..80 {
-            let (x, y) = (-1.6 + ix as f32 * 0.04, -1.2 + iy as f32 * 0.04);
-            let z = if x > 0.3 { 2.2 } else { 2.8 } + 0.02 * (rng.f32() - 0.5);
-            c.push(GaussianInit {
-                mean: Vec3::new(x, y, z),
-                scale: Vec3::new(0.025, 0.025, 0.005),
-                rotation: Quat::IDENTITY,
-                opacity: 0.95,
-                color: Vec3::new(
-                    0.5 + 0.4 * (x * 21.0).sin() * (y * 27.0).cos(),
-                    0.5 + 0.4 * (x * 13.0 + y * 17.0).sin(),
-                    0.5 + 0.3 * (y * 31.0).sin(),
-                ),
-            });
-        }
+    for g in common::wall_and_step(3) {
+        c.push(g);
     }
     c
 }

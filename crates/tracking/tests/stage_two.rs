@@ -3,39 +3,24 @@
 
 #![allow(clippy::unwrap_used)]
 
-use glam::{DVec3, Quat, Vec3};
+use glam::DVec3;
 use splat_core::{
-    Camera, CpuRasterizer, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions,
-    Twist, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, RenderOptions, Twist, render,
 };
 use tracking::{CameraTracker, ObjectPrior, TrackingConfig};
 
-/// A textured wall and step (as `align_synthetic.rs`) split into the background, a strip
+mod common;
+
+/// The shared wall and step (`common::wall_and_step`) split into the background, a strip
 /// along the top, and a moving item that fills the rest of the view, where it is at frame
 /// t + 1 (its map's pose).
 fn scene() -> (GaussianCloud, GaussianCloud) {
-    let mut rng = fastrand::Rng::with_seed(9);
     let (mut background, mut item) = (GaussianCloud::new(), GaussianCloud::new());
-    for iy in 0..60 {
-        for ix in 0..80 {
-            let (x, y) = (-1.6 + ix as f32 * 0.04, -1.2 + iy as f32 * 0.04);
-            let z = if x > 0.3 { 2.2 } else { 2.8 } + 0.02 * (rng.f32() - 0.5);
-            let g = GaussianInit {
-                mean: Vec3::new(x, y, z),
-                scale: Vec3::new(0.025, 0.025, 0.005),
-                rotation: Quat::IDENTITY,
-                opacity: 0.95,
-                color: Vec3::new(
-                    0.5 + 0.4 * (x * 21.0).sin() * (y * 27.0).cos(),
-                    0.5 + 0.4 * (x * 13.0 + y * 17.0).sin(),
-                    0.5 + 0.3 * (y * 31.0).sin(),
-                ),
-            };
-            if y < -0.95 {
-                background.push(g);
-            } else {
-                item.push(g);
-            }
+    for g in common::wall_and_step(9) {
+        if g.mean.y < -0.95 {
+            background.push(g);
+        } else {
+            item.push(g);
         }
     }
     (background, item)

@@ -34,7 +34,11 @@ impl Pipeline {
         } else {
             None
         };
-        let then = self.state.previous.as_ref().map(|p| p.frame.timestamp_s);
+        // The objects as they were at the last frame serve the flow constraint only.
+        let then = observed
+            .as_ref()
+            .and(self.state.previous.as_ref())
+            .map(|p| p.frame.timestamp_s);
         let objects = if cfg.foreground {
             self.state.updated_objects(then, frame.timestamp_s)?
         } else {
