@@ -25,6 +25,14 @@ pub struct PersonConfig {
     /// scored 0.41–0.77, most above 0.45 (the frames a person is missed are left to the
     /// geometric check).
     pub min_score: f32,
+    /// With depth, a box scoring from this up to `min_score` is a person too when its mask is
+    /// at least `low_score_min_height_m` tall: MoveNet scores people seen from behind or cut
+    /// by the border low (0.2–0.45 on Bonn `crowd`), while the furniture it takes for people
+    /// (fr1_rpy: up to 0.46) stands under 0.8 m. Set it to `min_score` or above to turn
+    /// this off; without depth it is off.
+    pub low_score: f32,
+    /// The metric height (m) a box scoring below `min_score` needs (see `low_score`).
+    pub low_score_min_height_m: f32,
     /// With depth: masks whose box is shorter than this (m, box height × median depth / fy)
     /// are rejected; 0 keeps every size (people cut by the border are short).
     pub min_height_m: f32,
@@ -44,12 +52,29 @@ impl Default for PersonConfig {
     fn default() -> Self {
         Self {
             min_score: 0.45,
+            low_score: 0.2,
+            low_score_min_height_m: 1.0,
             min_height_m: 0.0,
             max_height_m: 2.5,
             min_area_fraction: 0.002,
             selfie: true,
             landmarks: true,
             masks: BoxMaskConfig::default(),
+        }
+    }
+}
+
+impl PersonConfig {
+    /// Why a candidate of `score` (at least the lower of `min_score` and `low_score`) whose
+    /// mask is `height` m tall (`None`: no depth) is not a person; `None` if it is one.
+    fn rejection(&self, score: f32, height: Option<f32>) -> Option<Rejection> {
+        match height {
+            Some(h) if !(self.min_height_m..=self.max_height_m).contains(&h) => {
+                Some(Rejection::Height(h))
+            }
+            _ if score >= self.min_score => None,
+            Some(h) if score >= self.low_score && h >= self.low_score_min_height_m => None,
+            _ => Some(Rejection::Score(score)),
         }
     }
 }
@@ -149,11 +174,16 @@ impl PersonDetector {
             }
         }
         let cfg = &self.config;
+        // Without depth a low score cannot be vouched for by the mask's size.
+        let lowest = match depth {
+            Some(_) => cfg.min_score.min(cfg.low_score),
+            None => cfg.min_score,
+        };
         let (candidates, mut rejected): (Vec<PoseBox>, Vec<PoseBox>) = self
             .detector
             .detect(rgb)?
             .into_iter()
-            .partition(|p| p.score >= cfg.min_score);
+            .partition(|p| p.score >= lowest);
         let mut rejected: Vec<(PoseBox, Rejection)> = rejected
             .drain(..)
             .map(|p| (p, Rejection::Score(p.score)))
@@ -181,11 +211,10 @@ impl PersonDetector {
                 continue;
             }
             let b = bbox(&mask).expect("non-empty mask");
-            if let Some(height) = depth.and_then(|(d, k)| metric_height(&mask, b, d, k)) {
-                if !(cfg.min_height_m..=cfg.max_height_m).contains(&height) {
-                    rejected.push((candidate, Rejection::Height(height)));
-                    continue;
-                }
+            let height = depth.and_then(|(d, k)| metric_height(&mask, b, d, k));
+            if let Some(why) = cfg.rejection(candidate.score, height) {
+                rejected.push((candidate, why));
+                continue;
             }
             let landmarks = if cfg.landmarks {
                 Some(self.landmarker.detect(rgb, crop_for_box(b))?)
@@ -225,4 +254,29 @@ fn metric_height(mask: &Mask, b: crate::BBox, depth: &DepthImage, k: &Intrinsics
     let mid = d.len() / 2;
     let median = *d.select_nth_unstable_by(mid, f32::total_cmp).1;
     Some((b[3] - b[1] + 1) as f32 * median / k.fy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_low_score_needs_a_person_sized_mask() {
+        let cfg = PersonConfig::default();
+        // A confident box is a person with or without depth.
+        assert_eq!(cfg.rejection(0.6, None), None);
+        assert_eq!(cfg.rejection(0.6, Some(0.7)), None);
+        // A low one only when its mask is over a metre tall (a person cut by the border).
+        assert_eq!(cfg.rejection(0.3, Some(1.2)), None);
+        assert_eq!(cfg.rejection(0.3, Some(0.7)), Some(Rejection::Score(0.3)));
+        assert_eq!(cfg.rejection(0.3, None), Some(Rejection::Score(0.3)));
+        // The metric range binds every score.
+        assert_eq!(cfg.rejection(0.9, Some(3.0)), Some(Rejection::Height(3.0)));
+        // low_score at min_score turns the rule off.
+        let off = PersonConfig {
+            low_score: cfg.min_score,
+            ..cfg
+        };
+        assert_eq!(off.rejection(0.3, Some(1.2)), Some(Rejection::Score(0.3)));
+    }
 }

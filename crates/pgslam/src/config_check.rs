@@ -11,6 +11,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("perception.detect_every", 1.0, f64::MAX),
     ("perception.retrack_fraction", 0.0, 1.0),
     ("perception.persons.min_score", 0.0, 1.0),
+    ("perception.persons.low_score", 0.0, 1.0),
     ("perception.persons.min_area_fraction", 0.0, 1.0),
     ("perception.persons.masks.keypoint_score", 0.0, 1.0),
     ("perception.persons.masks.selfie_probability", 0.0, 1.0),

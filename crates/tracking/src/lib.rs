@@ -22,6 +22,7 @@
 
 mod adam_pose;
 mod align;
+mod exposure;
 mod flow_term;
 mod objects;
 pub mod pyramid;
@@ -35,6 +36,7 @@ pub use align::{
     Alignment, LevelPair, NormalEquations, PhotometricDepthTerm, ResidualTerm, SolverConfig, align,
     align_with_objects,
 };
+pub use exposure::Exposure;
 pub use flow_term::{FlowTerm, PreviousView};
 pub use objects::ObjectPrior;
 
@@ -55,6 +57,9 @@ pub struct TrackingConfig {
     pub huber_depth_m: f64,
     /// Model pixels with rendered alpha below this are treated as unmapped.
     pub min_model_alpha: f32,
+    /// Whether the observed luminance is first brought to the map's by an affine exposure
+    /// transfer ([`Exposure`]): auto-exposure cameras re-expose when a person fills the view.
+    pub exposure_compensation: bool,
     /// Tracking fails when fewer robust inliers (|r| ≤ 1.345σ) than this fraction of the
     /// possible residuals remain at the finest level.
     pub min_inlier_ratio: f64,
@@ -112,6 +117,7 @@ impl Default for TrackingConfig {
             huber_intensity: 0.02,
             huber_depth_m: 0.005,
             min_model_alpha: 0.7,
+            exposure_compensation: true,
             min_inlier_ratio: 0.1,
             flow_constraint: false,
             flow: FlowConstraintConfig::default(),
@@ -131,6 +137,9 @@ pub struct TrackResult {
     pub ok: bool,
     /// Solver statistics.
     pub alignment: Alignment,
+    /// The exposure transfer applied to the frame's luminance (the identity when
+    /// compensation is off or found no fit).
+    pub exposure: Exposure,
 }
 
 /// Constant-velocity pose prediction (as ORB-SLAM2) and stage-1 localisation.
@@ -338,12 +347,6 @@ impl CameraTracker {
     ) -> splat_core::Result<TrackResult> {
         let cfg = &self.config;
         let levels = cfg.pyramid_levels.max(1);
-        let observed = pyramid::build(
-            pyramid::luminance(&frame.rgb),
-            frame.depth.clone(),
-            frame.intrinsics,
-            levels,
-        );
         let camera = Camera::from_world_pose(frame.intrinsics, start);
         let prior = objects.copied().unwrap_or_default();
         let with_objects = objects.is_some_and(|p| !p.is_fixed());
@@ -356,6 +359,24 @@ impl CameraTracker {
             },
         )?;
         let model = model_levels(&out, &camera, cfg.min_model_alpha, levels);
+        let luminance = pyramid::luminance(&frame.rgb);
+        let exposure = if cfg.exposure_compensation {
+            Exposure::fit(
+                &luminance,
+                &frame.depth,
+                &model[0].intensity,
+                &model[0].depth,
+            )
+            .unwrap_or_default()
+        } else {
+            Exposure::IDENTITY
+        };
+        let observed = pyramid::build(
+            exposure.apply(&luminance),
+            frame.depth.clone(),
+            frame.intrinsics,
+            levels,
+        );
         let labels = out
             .contributors
             .as_ref()
@@ -388,6 +409,7 @@ impl CameraTracker {
             pose,
             ok,
             alignment,
+            exposure,
         })
     }
 }

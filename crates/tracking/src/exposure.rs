@@ -1,0 +1,193 @@
+//! Exposure compensation: the gain that brings the observed luminance to the map's, fitted
+//! before each alignment.
+//!
+//! Auto-exposure cameras (the Kinect and Xtion of TUM and Bonn, RealSense) re-expose when a
+//! bright or dark body fills the view: on Bonn `crowd` the static pixels come out up to 24 %
+//! darker than the map while a pale sweater passes. The photometric residual of eq. 13 then
+//! sees a bias of several noise scales everywhere, and what is left to move the pose is that
+//! bias along image edges, not their misalignment. DSO (Engel et al., 2018) models the same
+//! with a brightness transfer per frame.
+//!
+//! Here the transfer is affine, `gain · I + bias`, and it is found by matching the two
+//! luminance distributions of the pixels the map and the frame both show at the start pose:
+//! the gain is the ratio of their interquartile ranges, the bias matches their medians.
+//! A least-squares fit of the map's pixels on the frame's would be pulled towards a gain
+//! below 1 by whatever differs pixel by pixel (the start pose's misalignment, the map's blur):
+//! on the synthetic `crowd`, whose exposure never changes, it gave 0.84–0.96 and raised the
+//! ATE there from 3.8 to 4.3 cm. Quantiles do not see a misalignment (a shift moves pixels,
+//! not their distribution). They do see what the map does not show: 5 % of the pixels at
+//! random luminance move the gain by about 6 % (see the tests), so the dynamic masks matter here
+//! as everywhere in tracking. The measured effect on the sequences is in `docs/tuning.md`.
+
+use splat_core::{DepthImage, Image};
+
+/// An affine brightness transfer `gain · I + bias` (luminance in [0, 1]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Exposure {
+    /// Multiplicative part.
+    pub gain: f32,
+    /// Additive part, luminance.
+    pub bias: f32,
+}
+
+impl Default for Exposure {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+/// Pixel pairs a fit needs; fewer say too little about a whole frame's exposure.
+const MIN_PAIRS: usize = 500;
+/// Luminance beyond which a pixel is clipped (black or saturated) and follows no transfer.
+const CLIPPED: f32 = 0.01;
+/// Gains outside this range are not exposure changes but a view the map does not explain;
+/// such a fit is not applied.
+const GAIN_RANGE: (f32, f32) = (0.5, 2.0);
+
+impl Exposure {
+    /// No change.
+    pub const IDENTITY: Self = Self {
+        gain: 1.0,
+        bias: 0.0,
+    };
+
+    /// Applies the transfer to every pixel.
+    pub fn apply(&self, img: &Image<f32>) -> Image<f32> {
+        let data = img
+            .as_slice()
+            .iter()
+            .map(|&v| self.gain * v + self.bias)
+            .collect();
+        Image::from_vec(img.width(), img.height(), data).expect("same size")
+    }
+
+    /// The transfer that maps `observed` onto `model`, over the pixels where both have depth
+    /// (`observed_depth`, `model_depth` > 0) and neither is clipped: the gain matches the
+    /// interquartile ranges, the bias the medians.
+    ///
+    /// `None` with fewer than 500 such pixels, or when the gain falls outside [0.5, 2].
+    pub fn fit(
+        observed: &Image<f32>,
+        observed_depth: &DepthImage,
+        model: &Image<f32>,
+        model_depth: &DepthImage,
+    ) -> Option<Self> {
+        let (mut o, mut m): (Vec<f32>, Vec<f32>) = observed
+            .as_slice()
+            .iter()
+            .zip(observed_depth.as_slice())
+            .zip(model.as_slice().iter().zip(model_depth.as_slice()))
+            .filter(|((o, od), (m, md))| {
+                **od > 0.0 && **md > 0.0 && unclipped(**o) && unclipped(**m)
+            })
+            .map(|((o, _), (m, _))| (*o, *m))
+            .unzip();
+        if o.len() < MIN_PAIRS {
+            return None;
+        }
+        let [o1, o2, o3] = quartiles(&mut o);
+        let [m1, m2, m3] = quartiles(&mut m);
+        let gain = (m3 - m1) / (o3 - o1);
+        (GAIN_RANGE.0..=GAIN_RANGE.1)
+            .contains(&gain)
+            .then_some(Self {
+                gain,
+                bias: m2 - gain * o2,
+            })
+    }
+}
+
+/// The 25th, 50th and 75th percentiles (`v` is reordered).
+fn quartiles(v: &mut [f32]) -> [f32; 3] {
+    [0.25, 0.5, 0.75].map(|f| {
+        let k = ((v.len() - 1) as f32 * f) as usize;
+        *v.select_nth_unstable_by(k, f32::total_cmp).1
+    })
+}
+
+fn unclipped(v: f32) -> bool {
+    v > CLIPPED && v < 1.0 - CLIPPED
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    const W: u32 = 160;
+    const H: u32 = 120;
+
+    /// A textured view of whole periods, shifted right by `shift` pixels (wrapping round).
+    fn texture(shift: u32) -> Image<f32> {
+        let tau = std::f32::consts::TAU;
+        let mut img = Image::new(W, H, 0.0f32);
+        for y in 0..H {
+            for x in 0..W {
+                let u = ((x + W - shift) % W) as f32 / W as f32;
+                let t = (4.0 * tau * u).sin() * (2.0 * tau * y as f32 / H as f32).cos();
+                *img.get_mut(x, y) = 0.2 + 0.6 * (0.5 + 0.5 * t);
+            }
+        }
+        img
+    }
+
+    fn depth() -> DepthImage {
+        Image::new(W, H, 1.5f32)
+    }
+
+    /// `model` re-exposed by 0.8·I + 0.05, with `percent` of the pixels replaced by random
+    /// luminance (what the map does not show).
+    fn re_exposed(model: &Image<f32>, percent: u32) -> Image<f32> {
+        let mut observed = Exposure {
+            gain: 0.8,
+            bias: 0.05,
+        }
+        .apply(model);
+        for i in 0..W * H * percent / 100 {
+            let (x, y) = ((i * 7919) % W, (i * 104_729 / W) % H);
+            *observed.get_mut(x, y) = 0.05 + 0.9 * ((i % 13) as f32 / 13.0);
+        }
+        observed
+    }
+
+    #[test]
+    fn recovers_an_exposure_change() {
+        let model = texture(0);
+        // The inverse of 0.8·I + 0.05 is 1.25·I − 0.0625.
+        let exact = Exposure::fit(&re_exposed(&model, 0), &depth(), &model, &depth()).unwrap();
+        assert!(
+            (exact.gain - 1.25).abs() < 1e-3 && (exact.bias + 0.0625).abs() < 1e-3,
+            "{exact:?}"
+        );
+        // Outliers widen the observed spread: 5 % of them move the gain by 6 % here.
+        let rough = Exposure::fit(&re_exposed(&model, 5), &depth(), &model, &depth()).unwrap();
+        assert!(
+            (rough.gain - 1.25).abs() < 0.1 && (rough.bias + 0.0625).abs() < 0.05,
+            "{rough:?}"
+        );
+    }
+
+    #[test]
+    fn a_misaligned_view_of_equal_exposure_gives_the_identity() {
+        // The map's render 3 pixels off the frame, as at a start pose.
+        let fit = Exposure::fit(&texture(0), &depth(), &texture(3), &depth()).unwrap();
+        assert!(
+            (fit.gain - 1.0).abs() < 0.01 && fit.bias.abs() < 0.005,
+            "{fit:?}"
+        );
+    }
+
+    #[test]
+    fn too_few_pixels_or_an_implausible_gain_give_no_fit() {
+        let view = texture(0);
+        let no_depth = Image::new(W, H, 0.0f32);
+        assert_eq!(Exposure::fit(&view, &no_depth, &view, &depth()), None);
+        let dark = Exposure {
+            gain: 0.1,
+            bias: 0.0,
+        }
+        .apply(&view);
+        assert_eq!(Exposure::fit(&dark, &depth(), &view, &depth()), None);
+    }
+}
