@@ -10,14 +10,15 @@
 //!
 //! Here the transfer is affine, `gain · I + bias`, and it is found by matching the two
 //! luminance distributions of the pixels the map and the frame both show at the start pose:
-//! the gain is the ratio of their interquartile ranges, the bias matches their medians.
+//! the gain is the ratio of their standard deviations, the bias matches their means.
 //! A least-squares fit of the map's pixels on the frame's would be pulled towards a gain
 //! below 1 by whatever differs pixel by pixel (the start pose's misalignment, the map's blur):
-//! on the synthetic `crowd`, whose exposure never changes, it gave 0.84–0.96 and raised the
-//! ATE there from 3.8 to 4.3 cm. Quantiles do not see a misalignment (a shift moves pixels,
-//! not their distribution). They do see what the map does not show: 5 % of the pixels at
-//! random luminance move the gain by about 6 % (see the tests), so the dynamic masks matter here
-//! as everywhere in tracking. The measured effect on the sequences is in `docs/tuning.md`.
+//! on the synthetic `crowd`, whose exposure never changes, it gave 0.84–0.96. Moments of the
+//! two sets do not see a misalignment (a shift moves pixels, not their distribution), and
+//! unlike quantiles they are continuous in the pixels, so that a rounding difference in the
+//! render (the wgpu backend's) changes the transfer by as little. They do see what the map
+//! does not show (see the tests), so the dynamic masks matter here as everywhere in
+//! tracking. The measured effect on the sequences is in `docs/tracking.md`.
 
 use splat_core::{DepthImage, Image};
 
@@ -61,9 +62,18 @@ impl Exposure {
         Image::from_vec(img.width(), img.height(), data).expect("same size")
     }
 
+    /// The most it moves a luminance in [0.1, 0.9] (the range of an exposed scene; affine,
+    /// so the most is at an end).
+    pub fn largest_change(&self) -> f32 {
+        [0.1f32, 0.9]
+            .map(|v| (self.gain * v + self.bias - v).abs())
+            .into_iter()
+            .fold(0.0, f32::max)
+    }
+
     /// The transfer that maps `observed` onto `model`, over the pixels where both have depth
     /// (`observed_depth`, `model_depth` > 0) and neither is clipped: the gain matches the
-    /// interquartile ranges, the bias the medians.
+    /// standard deviations, the bias the means.
     ///
     /// `None` with fewer than 500 such pixels, or when the gain falls outside [0.5, 2].
     pub fn fit(
@@ -72,7 +82,7 @@ impl Exposure {
         model: &Image<f32>,
         model_depth: &DepthImage,
     ) -> Option<Self> {
-        let (mut o, mut m): (Vec<f32>, Vec<f32>) = observed
+        let (o, m): (Vec<f32>, Vec<f32>) = observed
             .as_slice()
             .iter()
             .zip(observed_depth.as_slice())
@@ -85,24 +95,25 @@ impl Exposure {
         if o.len() < MIN_PAIRS {
             return None;
         }
-        let [o1, o2, o3] = quartiles(&mut o);
-        let [m1, m2, m3] = quartiles(&mut m);
-        let gain = (m3 - m1) / (o3 - o1);
+        let ((mo, so), (mm, sm)) = (moments(&o), moments(&m));
+        let g = sm / so;
+        let (gain, bias) = (g as f32, (mm - g * mo) as f32);
         (GAIN_RANGE.0..=GAIN_RANGE.1)
             .contains(&gain)
-            .then_some(Self {
-                gain,
-                bias: m2 - gain * o2,
-            })
+            .then_some(Self { gain, bias })
     }
 }
 
-/// The 25th, 50th and 75th percentiles (`v` is reordered).
-fn quartiles(v: &mut [f32]) -> [f32; 3] {
-    [0.25, 0.5, 0.75].map(|f| {
-        let k = ((v.len() - 1) as f32 * f) as usize;
-        *v.select_nth_unstable_by(k, f32::total_cmp).1
-    })
+/// Mean and standard deviation.
+fn moments(v: &[f32]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+    let var = v
+        .iter()
+        .map(|&x| (f64::from(x) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    (mean, var.sqrt())
 }
 
 fn unclipped(v: f32) -> bool {
@@ -137,7 +148,7 @@ mod tests {
     }
 
     /// `model` re-exposed by 0.8·I + 0.05, with `percent` of the pixels replaced by random
-    /// luminance (what the map does not show).
+    /// luminance (what the map does not show: a missed person, a ghost).
     fn re_exposed(model: &Image<f32>, percent: u32) -> Image<f32> {
         let mut observed = Exposure {
             gain: 0.8,
@@ -160,10 +171,10 @@ mod tests {
             (exact.gain - 1.25).abs() < 1e-3 && (exact.bias + 0.0625).abs() < 1e-3,
             "{exact:?}"
         );
-        // Outliers widen the observed spread: 5 % of them move the gain by 6 % here.
+        // Outliers widen the observed spread: 5 % of them move the gain by 8 % here.
         let rough = Exposure::fit(&re_exposed(&model, 5), &depth(), &model, &depth()).unwrap();
         assert!(
-            (rough.gain - 1.25).abs() < 0.1 && (rough.bias + 0.0625).abs() < 0.05,
+            (rough.gain - 1.25).abs() < 0.12 && (rough.bias + 0.0625).abs() < 0.06,
             "{rough:?}"
         );
     }
@@ -176,6 +187,17 @@ mod tests {
             (fit.gain - 1.0).abs() < 0.01 && fit.bias.abs() < 0.005,
             "{fit:?}"
         );
+    }
+
+    #[test]
+    fn the_largest_change_is_at_an_end_of_the_range() {
+        let e = Exposure {
+            gain: 1.1,
+            bias: -0.05,
+        };
+        // 0.1 → 0.06, 0.9 → 0.94.
+        assert!((e.largest_change() - 0.04).abs() < 1e-6);
+        assert_eq!(Exposure::IDENTITY.largest_change(), 0.0);
     }
 
     #[test]

@@ -361,12 +361,15 @@ impl CameraTracker {
         let model = model_levels(&out, &camera, cfg.min_model_alpha, levels);
         let luminance = pyramid::luminance(&frame.rgb);
         let exposure = if cfg.exposure_compensation {
+            // A transfer that moves no luminance by half the photometric noise scale is not
+            // applied: it would only add its own fitting noise where the exposure held.
             Exposure::fit(
                 &luminance,
                 &frame.depth,
                 &model[0].intensity,
                 &model[0].depth,
             )
+            .filter(|e| f64::from(e.largest_change()) > 0.5 * cfg.huber_intensity)
             .unwrap_or_default()
         } else {
             Exposure::IDENTITY
