@@ -5,7 +5,8 @@
 
 use glam::DVec3;
 use splat_core::{
-    Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, RenderOptions, Twist, render,
+    Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, Rasterizer, RenderOptions,
+    Twist, render,
 };
 use tracking::{CameraTracker, ObjectPrior, TrackingConfig};
 
@@ -51,6 +52,17 @@ fn observe(cloud: &GaussianCloud, k: Intrinsics, pose: Pose) -> Frame {
 /// Stage 1 then stage 2 from three predictions off by 1–3 cm: each one's (translation,
 /// rotation) error, with the foreground item as object 0 under `prior`.
 fn stage_one_and_two(prior: ObjectPrior) -> Vec<[(f64, f64); 2]> {
+    stage_one_and_two_on(&mut CpuRasterizer, prior)
+        .iter()
+        .map(|(_, e)| *e)
+        .collect()
+}
+
+/// [`stage_one_and_two`] rendered by `raster`, with each run's stage-2 pose.
+fn stage_one_and_two_on(
+    raster: &mut dyn Rasterizer,
+    prior: ObjectPrior,
+) -> Vec<(Pose, [(f64, f64); 2])> {
     let k = Intrinsics::try_new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap();
     let (background, mut item) = scene();
     item.object_ids.iter_mut().for_each(|o| *o = 0);
@@ -94,10 +106,10 @@ fn stage_one_and_two(prior: ObjectPrior) -> Vec<[(f64, f64); 2]> {
             });
             let mut tracker = CameraTracker::new(config);
             let one = tracker
-                .track(&mut CpuRasterizer, &background, &masked, predicted)
+                .track(raster, &background, &masked, predicted)
                 .unwrap();
             let two = tracker
-                .localize_stage_two(&mut CpuRasterizer, &all, &frame, one.pose, &[])
+                .localize_stage_two(raster, &all, &frame, one.pose, &[])
                 .unwrap();
             assert!(one.ok && two.ok, "{one:?} {two:?}");
             // The tracker continues from stage 2's pose.
@@ -105,7 +117,7 @@ fn stage_one_and_two(prior: ObjectPrior) -> Vec<[(f64, f64); 2]> {
                 tracker.predict().map(|p| p.translation),
                 Some(two.pose.translation)
             );
-            [error(&one.pose), error(&two.pose)]
+            (two.pose, [error(&one.pose), error(&two.pose)])
         })
         .collect()
 }
@@ -145,4 +157,37 @@ fn the_looser_the_foreground_prior_the_less_stage_two_gains() {
         errors[3] > 0.6 * stage_one,
         "{errors:?}, stage 1 {stage_one}"
     );
+}
+
+/// Stage 2 with the item as an unknown of the solve needs the renderer's top-K contributors
+/// (the objects' labels): on splat-wgpu's kernels (Mesa's lavapipe in CI) it gains as on the
+/// CPU reference and lands next to its pose.
+#[test]
+fn stage_two_on_the_wgpu_backend_follows_the_cpu_reference() {
+    let gpu = splat_wgpu::Gpu::new()
+        .expect("a wgpu adapter (CI installs lavapipe: apt-get install -y mesa-vulkan-drivers)");
+    let mut gpu = splat_wgpu::GpuRasterizer::new(gpu);
+    let prior = ObjectPrior::default();
+    assert!(
+        !prior.is_fixed(),
+        "the item must be an unknown of the solve"
+    );
+    let cpu = stage_one_and_two_on(&mut CpuRasterizer, prior);
+    let wgpu = stage_one_and_two_on(&mut gpu, prior);
+    for ((a, ea), (b, eb)) in cpu.iter().zip(&wgpu) {
+        let d = a.inverse() * *b;
+        eprintln!(
+            "cpu {ea:?} wgpu {eb:?}: {:.2e} m, {:.2e} rad apart",
+            d.translation.length(),
+            d.angle_rad()
+        );
+        // Stage 1 sees 3 % of the view, so the renderers' rounding moves its pose by up to a
+        // fraction of a millimetre (measured: 0.6 mm and 0.24 mrad apart after stage 2 at
+        // most, 0.0002 mm at least), well below what stage 2 gains (3.7–9.2 mm).
+        assert!(eb[1].0 < eb[0].0, "wgpu: stage 2 did not gain: {eb:?}");
+        assert!(
+            d.translation.length() < 1e-3 && d.angle_rad() < 5e-4,
+            "{d:?}"
+        );
+    }
 }
