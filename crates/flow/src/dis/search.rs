@@ -149,7 +149,19 @@ impl Warp {
     /// e − m, so SSD = Σe² − n·m², and since the centred Jacobian sums to zero,
     /// b = Σ J (e − m) = Σ J e: one pass, no stored residual.
     fn residual(&mut self, p: &Patch<'_>, u: [f32; 2]) -> Residual {
-        let (level, tpl, ps) = (p.level, p.tpl, p.ps);
+        // The presets' patch sizes get their own copies: with the size known at compile time
+        // the row loops unroll and vectorise (about a third of the search's instructions).
+        match p.ps {
+            8 => self.residual_sized::<8>(p, u),
+            12 => self.residual_sized::<12>(p, u),
+            _ => self.residual_sized::<0>(p, u),
+        }
+    }
+
+    /// [`Self::residual`] for patches of `PS` pixels, or of `p.ps` pixels if `PS` is 0.
+    fn residual_sized<const PS: usize>(&mut self, p: &Patch<'_>, u: [f32; 2]) -> Residual {
+        let (level, tpl) = (p.level, p.tpl);
+        let ps = if PS == 0 { p.ps } else { PS };
         let wp = level.i1.w;
         let Placement {
             x0,

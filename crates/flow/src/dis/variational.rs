@@ -153,266 +153,458 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut [[f32; 2]], cfg: &Variat
     if cfg.fixed_point_iterations == 0 {
         return;
     }
-    let (w, h) = (i0.w, i0.h);
     let data = data_terms(i0, i1, flow);
-    let mut system = System::new(w, h, flow);
-    let mut d = vec![[0.0f32; 2]; system.len()];
+    let grid = RedBlack::new(i0.w, i0.h);
+    let mut colours = [0, 1].map(|c| Cells::new(grid, c, flow, &data));
+    let mut psi = [0, 1].map(|_| vec![0.0f32; grid.len()]);
+    let mut equations = [0, 1].map(|_| Equations::new(grid.len()));
     for _ in 0..cfg.fixed_point_iterations {
-        system.linearize(&data, &d, cfg);
+        // Robust weights at the current increments, then the system they define. Each
+        // colour's are computed from both colours' values, so the two run in parallel.
+        let [red, black] = &colours;
+        let [psi_red, psi_black] = &mut psi;
+        rayon::join(
+            || red.smoothness(black, grid, 0, cfg, psi_red),
+            || black.smoothness(red, grid, 1, cfg, psi_black),
+        );
+        let [eq_red, eq_black] = &mut equations;
+        rayon::join(
+            || red.equations(black, [&psi[0], &psi[1]], grid, 0, cfg, eq_red),
+            || black.equations(red, [&psi[1], &psi[0]], grid, 1, cfg, eq_black),
+        );
         for _ in 0..cfg.sor_iterations {
-            for colour in 0..2 {
-                system.sweep(&mut d, colour, cfg.omega);
+            for c in 0..2 {
+                let [red, black] = &mut colours;
+                let (mine, other) = if c == 0 {
+                    (red, &*black)
+                } else {
+                    (black, &*red)
+                };
+                mine.sweep(other, &equations[c], grid, c, cfg.omega);
             }
         }
     }
-    for (y, row) in flow.chunks_mut(w).enumerate() {
+    for (y, row) in flow.chunks_mut(grid.w).enumerate() {
         for (x, f) in row.iter_mut().enumerate() {
-            let d = d[system.at(x, y)];
-            *f = [f[0] + d[0], f[1] + d[1]];
+            let (c, i) = grid.cell(x, y);
+            *f = [f[0] + colours[c].u[i], f[1] + colours[c].v[i]];
         }
     }
 }
 
-/// One padded row of increments.
-type Row = Vec<[f32; 2]>;
+/// Cells processed together: packed rows hold a multiple of it, so that the row loops run
+/// over whole fixed-size lanes and vectorise.
+const LANES: usize = 8;
 
-/// The linear system of one fixed-point iteration in the increments d = (du, dv):
-/// per pixel `A d + Σ_q p_q (d_p − d_q) = c`, with p_q the smoothness weight of the edge
-/// to neighbour q.
-///
-/// Everything lives on the level grid padded by one cell of zeros: edges into the padding
-/// have weight 0, so no pixel needs a border test.
-struct System {
-    w: usize,
-    h: usize,
-    /// Padded row length, w + 2.
-    stride: usize,
-    /// The flow being refined, padded.
-    base: Vec<[f32; 2]>,
-    /// Weight of the edge from a cell to its right and its lower neighbour.
-    right: Vec<f32>,
-    down: Vec<f32>,
-    /// Inverted diagonal `A + Σ p`, off-diagonal A₁₂, constant side c.
-    inv_diag: Vec<[f32; 2]>,
-    a12: Vec<f32>,
-    c: Vec<[f32; 2]>,
+/// `LANES` values of `s` from `k`.
+#[inline(always)]
+fn lane(s: &[f32], k: usize) -> [f32; LANES] {
+    let mut a = [0.0; LANES];
+    a.copy_from_slice(&s[k..k + LANES]);
+    a
 }
 
-impl System {
-    fn new(w: usize, h: usize, flow: &[[f32; 2]]) -> Self {
-        let stride = w + 2;
-        let n = stride * (h + 2);
-        let mut base = vec![[0.0f32; 2]; n];
-        for (y, row) in flow.chunks(w).enumerate() {
-            base[(y + 1) * stride + 1..(y + 1) * stride + 1 + w].copy_from_slice(row);
-        }
+/// The red–black layout of a `w × h` level. The pixels of colour (x + y) mod 2 are packed
+/// row by row at column x / 2, so that a pass over one colour reads and writes contiguous
+/// memory and vectorises. A pixel's four neighbours all have the other colour: in its row
+/// at packed columns k + o and k − 1 + o (right and left, o = x mod 2), above and below at
+/// column k.
+///
+/// Every packed row has an inert cell on either side and the grid an inert row above and
+/// below: their data and edge masks are zero, so no pixel needs a border test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct RedBlack {
+    w: usize,
+    h: usize,
+    /// Packed row length: ⌈w / 2⌉ cells rounded up to whole lanes, and the two inert ones.
+    stride: usize,
+}
+
+impl RedBlack {
+    fn new(w: usize, h: usize) -> Self {
         Self {
             w,
             h,
-            stride,
-            base,
-            right: vec![0.0; n],
-            down: vec![0.0; n],
-            inv_diag: vec![[0.0; 2]; n],
-            a12: vec![0.0; n],
-            c: vec![[0.0; 2]; n],
+            stride: w.div_ceil(2).next_multiple_of(LANES) + 2,
         }
     }
 
+    /// Cells per colour, inert ones included.
     fn len(&self) -> usize {
-        self.base.len()
+        self.stride * (self.h + 2)
     }
 
-    /// Padded index of pixel (x, y).
-    fn at(&self, x: usize, y: usize) -> usize {
-        (y + 1) * self.stride + x + 1
+    /// Colour and packed cell of pixel (x, y).
+    #[inline]
+    fn cell(&self, x: usize, y: usize) -> (usize, usize) {
+        ((x + y) % 2, (y + 1) * self.stride + 1 + x / 2)
     }
 
-    /// Robust weights at the current increments, then the system they define.
-    fn linearize(&mut self, data: &[Data], d: &[[f32; 2]], cfg: &VariationalConfig) {
-        let (w, h, s) = (self.w, self.h, self.stride);
-        let base = &self.base;
-        let flow = |i: usize| [base[i][0] + d[i][0], base[i][1] + d[i][1]];
-        // Smoothness weight per pixel from forward differences of the refined flow (the
-        // last row and column difference against themselves).
-        let mut psi = vec![0.0f32; self.len()];
-        psi.par_chunks_mut(s)
-            .enumerate()
-            .skip(1)
-            .take(h)
-            .for_each(|(py, row)| {
-                for x in 0..w {
-                    let i = py * s + x + 1;
-                    let f = flow(i);
-                    let fr = flow(if x + 1 < w { i + 1 } else { i });
-                    let fd = flow(if py < h { i + s } else { i });
-                    let g = (fr[0] - f[0]).powi(2)
-                        + (fd[0] - f[0]).powi(2)
-                        + (fr[1] - f[1]).powi(2)
-                        + (fd[1] - f[1]).powi(2);
-                    row[x + 1] = cfg.alpha * 0.5 / (g + EPS2).sqrt();
-                }
-            });
-        // Edges into the padding keep weight 0.
-        self.right
-            .par_chunks_mut(s)
-            .zip(self.down.par_chunks_mut(s))
-            .enumerate()
-            .skip(1)
-            .take(h)
-            .for_each(|(py, (r, dn))| {
-                for x in 1..=w {
-                    let i = py * s + x;
-                    r[x] = if x < w {
-                        0.5 * (psi[i] + psi[i + 1])
-                    } else {
-                        0.0
-                    };
-                    dn[x] = if py < h {
-                        0.5 * (psi[i] + psi[i + s])
-                    } else {
-                        0.0
-                    };
-                }
-            });
-        let (right, down) = (&self.right, &self.down);
-        self.inv_diag
-            .par_chunks_mut(s)
-            .zip(self.a12.par_chunks_mut(s))
-            .zip(self.c.par_chunks_mut(s))
-            .enumerate()
-            .skip(1)
-            .take(h)
-            .for_each(|(py, ((inv, a12), c))| {
-                for x in 1..=w {
-                    let i = py * s + x;
-                    let Data {
-                        ix,
-                        iy,
-                        it,
-                        ixx,
-                        ixy,
-                        iyy,
-                        ixt,
-                        iyt,
-                        bi,
-                        bg,
-                    } = data[(py - 1) * w + x - 1];
-                    let [du, dv] = d[i];
-                    let eb = it + ix * du + iy * dv;
-                    let ex = ixt + ixx * du + ixy * dv;
-                    let ey = iyt + ixy * du + iyy * dv;
-                    let wi = cfg.delta * bi * 0.5 / (bi * eb * eb + EPS2).sqrt();
-                    let wg = cfg.gamma * bg * 0.5 / (bg * (ex * ex + ey * ey) + EPS2).sqrt();
-                    // Σ_q p_q (base_q − base_p) over the four neighbours, and Σ_q p_q.
-                    let p = [right[i], right[i - 1], down[i], down[i - s]];
-                    let q = [i + 1, i - 1, i + s, i - s];
-                    let sw = p.iter().sum::<f32>();
-                    let (mut su, mut sv) = (0.0f32, 0.0f32);
-                    for (p, q) in p.iter().zip(q) {
-                        su += p * (base[q][0] - base[i][0]);
-                        sv += p * (base[q][1] - base[i][1]);
-                    }
-                    let a11 = wi * ix * ix + wg * (ixx * ixx + ixy * ixy);
-                    let a22 = wi * iy * iy + wg * (ixy * ixy + iyy * iyy);
-                    a12[x] = wi * ix * iy + wg * (ixx * ixy + ixy * iyy);
-                    inv[x] = [1.0 / (a11 + sw + EPS2), 1.0 / (a22 + sw + EPS2)];
-                    c[x] = [
-                        su - (wi * ix * it + wg * (ixx * ixt + ixy * iyt)),
-                        sv - (wi * iy * it + wg * (ixy * ixt + iyy * iyt)),
-                    ];
-                }
-            });
+    /// The cells of colour `c` in row `y`, inert ones included, and the offset o of their
+    /// neighbours in the other colour's row.
+    fn row(&self, c: usize, y: usize) -> (std::ops::Range<usize>, usize) {
+        let first = (y + 1) * self.stride + 1;
+        (first..first + self.stride - 2, (c + y) % 2)
     }
 
-    /// One SOR sweep over the pixels of one colour ((x + y) mod 2). Those read only pixels of
-    /// the other colour, so the image is cut into bands of rows updated in parallel, each
-    /// reading a copy of the row just outside it (which this sweep does not change): the
-    /// result equals the sequential sweep.
-    fn sweep(&self, d: &mut [[f32; 2]], colour: usize, omega: f32) {
-        let (h, s) = (self.h, self.stride);
-        // Bands of padded rows 1..=h; small levels run as one band.
-        let band = if h * s < 20_000 {
-            h
-        } else {
-            h.div_ceil(rayon::current_num_threads().max(1) * 2)
-        };
-        let interior = &mut d[s..(h + 1) * s];
-        let copies: Vec<(Row, Row)> = (0..h)
-            .step_by(band)
-            .map(|y0| {
-                let y1 = (y0 + band).min(h);
-                // Padded rows y0 and y1 + 1 bound band [y0 + 1, y1]; the interior slice
-                // starts at padded row 1, the padding rows are all zero.
-                let above = if y0 == 0 {
-                    vec![[0.0; 2]; s]
-                } else {
-                    interior[(y0 - 1) * s..y0 * s].to_vec()
-                };
-                let below = if y1 == h {
-                    vec![[0.0; 2]; s]
-                } else {
-                    interior[y1 * s..(y1 + 1) * s].to_vec()
-                };
-                (above, below)
-            })
-            .collect();
-        interior
-            .par_chunks_mut(band * s)
-            .zip(copies.par_iter())
-            .enumerate()
-            .for_each(|(b, (rows, (above, below)))| {
-                let n_rows = rows.len() / s;
-                for r in 0..n_rows {
-                    let py = b * band + r + 1;
-                    let (before, rest) = rows.split_at_mut(r * s);
-                    let (row, after) = rest.split_at_mut(s);
-                    let up = if r > 0 {
-                        &before[(r - 1) * s..]
-                    } else {
-                        &above[..]
-                    };
-                    let dn = if r + 1 < n_rows {
-                        &after[..s]
-                    } else {
-                        &below[..]
-                    };
-                    self.update_row(py, row, up, dn, colour, omega);
-                }
-            });
-    }
-
-    /// SOR update of the pixels of one colour in padded row `py`.
-    fn update_row(
+    /// The other colour's values at the right, left, lower and upper neighbours of a row's
+    /// cells.
+    fn neighbours<'a>(
         &self,
-        py: usize,
-        row: &mut [[f32; 2]],
-        up: &[[f32; 2]],
-        dn: &[[f32; 2]],
-        colour: usize,
-        omega: f32,
-    ) {
-        let s = self.stride;
-        let o = py * s;
-        // Pixel x sits in padded column x + 1 and has colour (x + py − 1) mod 2.
-        let first = 1 + (colour + py + 1) % 2;
-        for x in (first..=self.w).step_by(2) {
-            let i = o + x;
-            let (pr, pl, pd, pu) = (
-                self.right[i],
-                self.right[i - 1],
-                self.down[i],
-                self.down[i - s],
-            );
-            let nu = pr * row[x + 1][0] + pl * row[x - 1][0] + pd * dn[x][0] + pu * up[x][0];
-            let nv = pr * row[x + 1][1] + pl * row[x - 1][1] + pd * dn[x][1] + pu * up[x][1];
-            let [c1, c2] = self.c[i];
-            let [i11, i22] = self.inv_diag[i];
-            let a12 = self.a12[i];
-            let cu = (c1 + nu - a12 * row[x][1]) * i11;
-            row[x][0] += omega * (cu - row[x][0]);
-            let cv = (c2 + nv - a12 * row[x][0]) * i22;
-            row[x][1] += omega * (cv - row[x][1]);
+        a: &'a [f32],
+        cells: &std::ops::Range<usize>,
+        o: usize,
+    ) -> [&'a [f32]; 4] {
+        let (first, n, s) = (cells.start, cells.len(), self.stride);
+        [
+            &a[first + o..][..n],
+            &a[first + o - 1..][..n],
+            &a[first + s..][..n],
+            &a[first - s..][..n],
+        ]
+    }
+}
+
+/// The linearised data terms of one colour's cells (see [`Data`]).
+struct DataCells {
+    ix: Vec<f32>,
+    iy: Vec<f32>,
+    it: Vec<f32>,
+    ixx: Vec<f32>,
+    ixy: Vec<f32>,
+    iyy: Vec<f32>,
+    ixt: Vec<f32>,
+    iyt: Vec<f32>,
+    bi: Vec<f32>,
+    bg: Vec<f32>,
+}
+
+/// The cells of one colour: what stays fixed over the refinement, and the increments.
+struct Cells {
+    /// The flow being refined.
+    base_u: Vec<f32>,
+    base_v: Vec<f32>,
+    data: DataCells,
+    /// 1 where the right, left, lower and upper neighbour lies in the image, else 0.
+    inside: [Vec<f32>; 4],
+    /// Increments d = (du, dv).
+    u: Vec<f32>,
+    v: Vec<f32>,
+}
+
+/// The equations of one colour's cells in one fixed-point iteration: per pixel
+/// `A d + Σ_q p_q (d_p − d_q) = c`, with p_q the smoothness weight of the edge to neighbour q.
+struct Equations {
+    /// Weights of the edges to the right, left, lower and upper neighbour.
+    edges: [Vec<f32>; 4],
+    /// Inverted diagonal `A + Σ p` per component, off-diagonal A₁₂, constant side c.
+    inv_u: Vec<f32>,
+    inv_v: Vec<f32>,
+    a12: Vec<f32>,
+    cu: Vec<f32>,
+    cv: Vec<f32>,
+}
+
+impl Equations {
+    fn new(len: usize) -> Self {
+        let zeros = || vec![0.0f32; len];
+        Self {
+            edges: [zeros(), zeros(), zeros(), zeros()],
+            inv_u: zeros(),
+            inv_v: zeros(),
+            a12: zeros(),
+            cu: zeros(),
+            cv: zeros(),
         }
+    }
+}
+
+impl Cells {
+    /// The cells of colour `c` for refining `flow` with the data terms `data` (row-major).
+    fn new(grid: RedBlack, c: usize, flow: &[[f32; 2]], data: &[Data]) -> Self {
+        let zeros = || vec![0.0f32; grid.len()];
+        let mut cells = Self {
+            base_u: zeros(),
+            base_v: zeros(),
+            data: DataCells {
+                ix: zeros(),
+                iy: zeros(),
+                it: zeros(),
+                ixx: zeros(),
+                ixy: zeros(),
+                iyy: zeros(),
+                ixt: zeros(),
+                iyt: zeros(),
+                bi: zeros(),
+                bg: zeros(),
+            },
+            inside: [zeros(), zeros(), zeros(), zeros()],
+            u: zeros(),
+            v: zeros(),
+        };
+        let (w, h) = (grid.w, grid.h);
+        for y in 0..h {
+            for x in ((c + y) % 2..w).step_by(2) {
+                let (p, (_, i)) = (y * w + x, grid.cell(x, y));
+                [cells.base_u[i], cells.base_v[i]] = flow[p];
+                let d = &mut cells.data;
+                let e = data[p];
+                (d.ix[i], d.iy[i], d.it[i]) = (e.ix, e.iy, e.it);
+                (d.ixx[i], d.ixy[i], d.iyy[i]) = (e.ixx, e.ixy, e.iyy);
+                (d.ixt[i], d.iyt[i], d.bi[i], d.bg[i]) = (e.ixt, e.iyt, e.bi, e.bg);
+                let inside = [x + 1 < w, x > 0, y + 1 < h, y > 0];
+                for (m, inside) in cells.inside.iter_mut().zip(inside) {
+                    m[i] = f32::from(u8::from(inside));
+                }
+            }
+        }
+        cells
+    }
+
+    /// Smoothness weight of every cell from forward differences of the refined flow (the
+    /// last row and column difference against themselves), `other` the other colour.
+    fn smoothness(
+        &self,
+        other: &Self,
+        grid: RedBlack,
+        c: usize,
+        cfg: &VariationalConfig,
+        psi: &mut [f32],
+    ) {
+        for y in 0..grid.h {
+            let (cells, o) = grid.row(c, y);
+            let n = cells.len();
+            let [bur, _, bud, _] = grid.neighbours(&other.base_u, &cells, o);
+            let [bvr, _, bvd, _] = grid.neighbours(&other.base_v, &cells, o);
+            let [ur, _, ud, _] = grid.neighbours(&other.u, &cells, o);
+            let [vr, _, vd, _] = grid.neighbours(&other.v, &cells, o);
+            let (mr, md) = (
+                &self.inside[0][cells.clone()],
+                &self.inside[2][cells.clone()],
+            );
+            let (bu, bv) = (&self.base_u[cells.clone()], &self.base_v[cells.clone()]);
+            let (u, v) = (&self.u[cells.clone()], &self.v[cells.clone()]);
+            let psi = &mut psi[cells];
+            for k in 0..n {
+                let (fu, fv) = (bu[k] + u[k], bv[k] + v[k]);
+                let (dur, dud) = (bur[k] + ur[k] - fu, bud[k] + ud[k] - fu);
+                let (dvr, dvd) = (bvr[k] + vr[k] - fv, bvd[k] + vd[k] - fv);
+                let g =
+                    mr[k] * dur * dur + md[k] * dud * dud + mr[k] * dvr * dvr + md[k] * dvd * dvd;
+                psi[k] = cfg.alpha * 0.5 / (g + EPS2).sqrt();
+            }
+        }
+    }
+
+    /// The equations at the current increments and smoothness weights `psi` (these cells',
+    /// the other colour's).
+    fn equations(
+        &self,
+        other: &Self,
+        psi: [&[f32]; 2],
+        grid: RedBlack,
+        c: usize,
+        cfg: &VariationalConfig,
+        eq: &mut Equations,
+    ) {
+        for y in 0..grid.h {
+            let (cells, o) = grid.row(c, y);
+            let n = cells.len();
+            let [qr, ql, qd, qu] = grid.neighbours(psi[1], &cells, o);
+            let [bur, bul, bud, buu] = grid.neighbours(&other.base_u, &cells, o);
+            let [bvr, bvl, bvd, bvu] = grid.neighbours(&other.base_v, &cells, o);
+            let [mr, ml, md, mu] = self.inside.each_ref().map(|m| &m[cells.clone()]);
+            let psi = &psi[0][cells.clone()];
+            let (bu, bv) = (&self.base_u[cells.clone()], &self.base_v[cells.clone()]);
+            let (u, v) = (&self.u[cells.clone()], &self.v[cells.clone()]);
+            let d = &self.data;
+            let (ix, iy, it) = (
+                &d.ix[cells.clone()],
+                &d.iy[cells.clone()],
+                &d.it[cells.clone()],
+            );
+            let (ixx, ixy) = (&d.ixx[cells.clone()], &d.ixy[cells.clone()]);
+            let (iyy, ixt) = (&d.iyy[cells.clone()], &d.ixt[cells.clone()]);
+            let (iyt, bi, bg) = (
+                &d.iyt[cells.clone()],
+                &d.bi[cells.clone()],
+                &d.bg[cells.clone()],
+            );
+            let [er, el, ed, eu] = &mut eq.edges;
+            let (er, el) = (&mut er[cells.clone()], &mut el[cells.clone()]);
+            let (ed, eu) = (&mut ed[cells.clone()], &mut eu[cells.clone()]);
+            let (inv_u, inv_v) = (&mut eq.inv_u[cells.clone()], &mut eq.inv_v[cells.clone()]);
+            let (a12, cu) = (&mut eq.a12[cells.clone()], &mut eq.cu[cells.clone()]);
+            let cv = &mut eq.cv[cells];
+            for k0 in (0..n).step_by(LANES) {
+                // Whole lanes in local arrays: the loop below then vectorises.
+                let at = |s: &[f32]| lane(s, k0);
+                let [qr, ql, qd, qu] = [qr, ql, qd, qu].map(at);
+                let [bur, bul, bud, buu] = [bur, bul, bud, buu].map(at);
+                let [bvr, bvl, bvd, bvu] = [bvr, bvl, bvd, bvu].map(at);
+                let [mr, ml, md, mu] = [mr, ml, md, mu].map(at);
+                let [psi, bu, bv, u, v] = [psi, bu, bv, u, v].map(at);
+                let [ix, iy, it, ixx, ixy] = [ix, iy, it, ixx, ixy].map(at);
+                let [iyy, ixt, iyt, bi, bg] = [iyy, ixt, iyt, bi, bg].map(at);
+                let mut out = [[0.0f32; LANES]; 9];
+                for k in 0..LANES {
+                    // Edge weights to the right, left, lower and upper neighbour (0 off the
+                    // image).
+                    let pr = mr[k] * (0.5 * (psi[k] + qr[k]));
+                    let pl = ml[k] * (0.5 * (psi[k] + ql[k]));
+                    let pd = md[k] * (0.5 * (psi[k] + qd[k]));
+                    let pu = mu[k] * (0.5 * (psi[k] + qu[k]));
+                    let sw = pr + pl + pd + pu;
+                    // Σ_q p_q (base_q − base_p) over the neighbours.
+                    let su = pr * (bur[k] - bu[k])
+                        + pl * (bul[k] - bu[k])
+                        + pd * (bud[k] - bu[k])
+                        + pu * (buu[k] - bu[k]);
+                    let sv = pr * (bvr[k] - bv[k])
+                        + pl * (bvl[k] - bv[k])
+                        + pd * (bvd[k] - bv[k])
+                        + pu * (bvu[k] - bv[k]);
+                    let (du, dv) = (u[k], v[k]);
+                    let eb = it[k] + ix[k] * du + iy[k] * dv;
+                    let ex = ixt[k] + ixx[k] * du + ixy[k] * dv;
+                    let ey = iyt[k] + ixy[k] * du + iyy[k] * dv;
+                    let wi = cfg.delta * bi[k] * 0.5 / (bi[k] * eb * eb + EPS2).sqrt();
+                    let wg = cfg.gamma * bg[k] * 0.5 / (bg[k] * (ex * ex + ey * ey) + EPS2).sqrt();
+                    let a11 = wi * ix[k] * ix[k] + wg * (ixx[k] * ixx[k] + ixy[k] * ixy[k]);
+                    let a22 = wi * iy[k] * iy[k] + wg * (ixy[k] * ixy[k] + iyy[k] * iyy[k]);
+                    let a12 = wi * ix[k] * iy[k] + wg * (ixx[k] * ixy[k] + ixy[k] * iyy[k]);
+                    let cu = su - (wi * ix[k] * it[k] + wg * (ixx[k] * ixt[k] + ixy[k] * iyt[k]));
+                    let cv = sv - (wi * iy[k] * it[k] + wg * (ixy[k] * ixt[k] + iyy[k] * iyt[k]));
+                    let cell = [
+                        pr,
+                        pl,
+                        pd,
+                        pu,
+                        a12,
+                        1.0 / (a11 + sw + EPS2),
+                        1.0 / (a22 + sw + EPS2),
+                        cu,
+                        cv,
+                    ];
+                    for (o, v) in out.iter_mut().zip(cell) {
+                        o[k] = v;
+                    }
+                }
+                let targets = [&mut *er, el, ed, eu, a12, inv_u, inv_v, cu, cv];
+                for (t, o) in targets.into_iter().zip(&out) {
+                    t[k0..k0 + LANES].copy_from_slice(o);
+                }
+            }
+        }
+    }
+
+    /// One SOR sweep over these cells, `other` the other colour. The cells read only the
+    /// other colour's, so the order within the sweep does not matter. It runs on one
+    /// thread: a sweep is shorter than waking another.
+    fn sweep(&mut self, other: &Self, eq: &Equations, grid: RedBlack, c: usize, omega: f32) {
+        for y in 0..grid.h {
+            let (cells, o) = grid.row(c, y);
+            let n = cells.len();
+            let [ur, ul, ud, uu] = grid.neighbours(&other.u, &cells, o);
+            let [vr, vl, vd, vu] = grid.neighbours(&other.v, &cells, o);
+            let [pr, pl, pd, pu] = eq.edges.each_ref().map(|e| &e[cells.clone()]);
+            let (iu, iv) = (&eq.inv_u[cells.clone()], &eq.inv_v[cells.clone()]);
+            let a12 = &eq.a12[cells.clone()];
+            let (cu, cv) = (&eq.cu[cells.clone()], &eq.cv[cells.clone()]);
+            let (u, v) = (&mut self.u[cells.clone()], &mut self.v[cells]);
+            for k in 0..n {
+                let nu = pr[k] * ur[k] + pl[k] * ul[k] + pd[k] * ud[k] + pu[k] * uu[k];
+                let nv = pr[k] * vr[k] + pl[k] * vl[k] + pd[k] * vd[k] + pu[k] * vu[k];
+                let gu = (cu[k] + nu - a12[k] * v[k]) * iu[k];
+                u[k] += omega * (gu - u[k]);
+                let gv = (cv[k] + nv - a12[k] * u[k]) * iv[k];
+                v[k] += omega * (gv - v[k]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every pixel's neighbour slices hold the pixel to its right, left, below and above,
+    /// for both colours and both parities of the width.
+    #[test]
+    fn red_black_neighbours_are_the_pixels_around() {
+        for (w, h) in [(7, 5), (8, 4), (19, 3)] {
+            let grid = RedBlack::new(w, h);
+            // Each colour's cells hold their pixel's index + 1; inert cells 0.
+            let mut ids = [vec![0.0f32; grid.len()], vec![0.0f32; grid.len()]];
+            for y in 0..h {
+                for x in 0..w {
+                    let (c, i) = grid.cell(x, y);
+                    ids[c][i] = (y * w + x + 1) as f32;
+                }
+            }
+            for y in 0..h {
+                for x in 0..w {
+                    let (c, i) = grid.cell(x, y);
+                    let (cells, o) = grid.row(c, y);
+                    assert!(cells.contains(&i));
+                    let k = i - cells.start;
+                    let got = grid.neighbours(&ids[1 - c], &cells, o).map(|n| n[k]);
+                    let id = |x: usize, y: usize| (y * w + x + 1) as f32;
+                    let want = [
+                        (x + 1 < w).then(|| id(x + 1, y)),
+                        (x > 0).then(|| id(x - 1, y)),
+                        (y + 1 < h).then(|| id(x, y + 1)),
+                        (y > 0).then(|| id(x, y - 1)),
+                    ];
+                    for (g, want) in got.iter().zip(want) {
+                        // Off the image the read lands on an inert cell.
+                        assert_eq!(*g, want.unwrap_or(0.0), "{w}×{h} pixel ({x}, {y})");
+                    }
+                }
+            }
+        }
+    }
+
+    /// On a smooth image pair shifted by 0.6 px, 10 × 20 iterations bring a flow that starts
+    /// 0.18 px off to within 0.05 px of the shift (0.032 measured), bit for bit repeatably.
+    #[test]
+    fn refinement_moves_an_offset_flow_to_the_shift() {
+        let (w, h) = (37, 29);
+        let image = |shift: f32| {
+            let mut p = Plane::new(w, h);
+            for y in 0..h {
+                for x in 0..w {
+                    let (xs, ys) = (x as f32 - shift, y as f32);
+                    p.data[y * w + x] = 128.0
+                        + 60.0 * (0.3 * xs).sin() * (0.25 * ys).cos()
+                        + 20.0 * (0.11 * xs + 0.2 * ys).sin();
+                }
+            }
+            p
+        };
+        let (i0, i1) = (image(0.0), image(0.6));
+        let cfg = VariationalConfig {
+            fixed_point_iterations: 10,
+            sor_iterations: 20,
+            ..VariationalConfig::default()
+        };
+        let start = vec![[0.45f32, 0.1]; w * h];
+        let mut a = start.clone();
+        refine(&i0, &i1, &mut a, &cfg);
+        let mut b = start;
+        refine(&i0, &i1, &mut b, &cfg);
+        assert_eq!(a, b);
+        // Away from the border (where the warp leaves the image).
+        let mut worst = 0.0f32;
+        for y in 3..h - 3 {
+            for x in 3..w - 3 {
+                let f = a[y * w + x];
+                worst = worst.max((f[0] - 0.6).hypot(f[1]));
+            }
+        }
+        assert!(
+            worst < 0.05,
+            "largest error {worst} px (started 0.18 px off)"
+        );
     }
 }
