@@ -210,12 +210,20 @@ impl Warp {
         }
     }
 
-    /// `iterations` Gauss–Newton steps from `u`; returns the lowest-SSD displacement seen and
-    /// its SSD.
-    fn descend(&mut self, p: &Patch<'_>, mut u: [f32; 2], iterations: usize) -> ([f32; 2], f32) {
+    /// `iterations` Gauss–Newton steps from `u`, whose residual is `r`; returns the
+    /// lowest-SSD displacement seen and its SSD.
+    fn descend(
+        &mut self,
+        p: &Patch<'_>,
+        mut u: [f32; 2],
+        mut r: Residual,
+        iterations: usize,
+    ) -> ([f32; 2], f32) {
         let mut best = (u, f32::INFINITY);
-        for _ in 0..iterations {
-            let r = self.residual(p, u);
+        for i in 0..iterations {
+            if i > 0 {
+                r = self.residual(p, u);
+            }
             if r.ssd < best.1 {
                 best = (u, r.ssd);
             }
@@ -282,14 +290,14 @@ pub(crate) fn inverse_search(
                     continue;
                 };
                 let mut u = start[c];
+                let mut r = warp.residual(&patch, u);
                 if c > 0 {
-                    let own = warp.residual(&patch, u).ssd;
-                    let left = warp.residual(&patch, row[c - 1]).ssd;
-                    if left < own {
-                        u = row[c - 1];
+                    let left = warp.residual(&patch, row[c - 1]);
+                    if left.ssd < r.ssd {
+                        (u, r) = (row[c - 1], left);
                     }
                 }
-                (row[c], cost[c]) = warp.descend(&patch, u, first);
+                (row[c], cost[c]) = warp.descend(&patch, u, r, first);
             }
             // Backward pass: the right neighbour's result is the other candidate.
             for c in (0..nx).rev() {
@@ -297,14 +305,16 @@ pub(crate) fn inverse_search(
                     continue;
                 };
                 let mut u = row[c];
-                if c + 1 < nx && second > 0 {
-                    let right = warp.residual(&patch, row[c + 1]).ssd;
-                    if right < cost[c] {
-                        u = row[c + 1];
-                    }
-                }
                 if second > 0 {
-                    (u, _) = warp.descend(&patch, u, second);
+                    let mut r = None;
+                    if c + 1 < nx {
+                        let right = warp.residual(&patch, row[c + 1]);
+                        if right.ssd < cost[c] {
+                            (u, r) = (row[c + 1], Some(right));
+                        }
+                    }
+                    let r = r.unwrap_or_else(|| warp.residual(&patch, u));
+                    (u, _) = warp.descend(&patch, u, r, second);
                 }
                 // A patch that wandered farther than its own size has lost its match.
                 let d = [u[0] - start[c][0], u[1] - start[c][1]];

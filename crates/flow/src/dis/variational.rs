@@ -3,8 +3,6 @@
 //! α·Ψ(|∇u|² + |∇v|²) with Ψ(s²) = √(s² + ε²), linearised around the current flow and solved
 //! by fixed-point iterations with red–black SOR inside.
 
-use rayon::prelude::*;
-
 use crate::plane::Plane;
 
 /// Weights and iteration counts of the refinement.
@@ -76,40 +74,51 @@ impl Derivatives {
     }
 }
 
-fn data_terms(i0: &Plane, i1: &Plane, flow: &[[f32; 2]]) -> Vec<Data> {
-    let (w, h) = (i0.w, i0.h);
-    let (d0, d1) = rayon::join(|| Derivatives::new(i0), || Derivatives::new(i1));
-    (0..w * h)
-        .into_par_iter()
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            let (fx, fy) = (x as f32 + flow[i][0], y as f32 + flow[i][1]);
-            if fx < 0.0 || fy < 0.0 || fx > (w - 1) as f32 || fy > (h - 1) as f32 {
-                return Data::default();
-            }
-            // One set of bilinear weights for the six warped quantities.
-            let b = Bilinear::new(fx, fy, w, h);
-            let w1x = b.sample(&d1.x);
-            let w1y = b.sample(&d1.y);
-            let ix = 0.5 * (d0.x.data[i] + w1x);
-            let iy = 0.5 * (d0.y.data[i] + w1y);
-            let ixx = 0.5 * (d0.xx.data[i] + b.sample(&d1.xx));
-            let ixy = 0.5 * (d0.xy.data[i] + b.sample(&d1.xy));
-            let iyy = 0.5 * (d0.yy.data[i] + b.sample(&d1.yy));
-            Data {
-                ix,
-                iy,
-                it: b.sample(i1) - i0.data[i],
-                ixx,
-                ixy,
-                iyy,
-                ixt: w1x - d0.x.data[i],
-                iyt: w1y - d0.y.data[i],
-                bi: 1.0 / (ix * ix + iy * iy + ZETA2),
-                bg: 1.0 / (ixx * ixx + 2.0 * ixy * ixy + iyy * iyy + ZETA2),
-            }
-        })
-        .collect()
+/// The two images and their derivatives, from which the data term of any pixel follows.
+struct DataTerms<'a> {
+    i0: &'a Plane,
+    i1: &'a Plane,
+    d0: Derivatives,
+    d1: Derivatives,
+}
+
+impl<'a> DataTerms<'a> {
+    fn new(i0: &'a Plane, i1: &'a Plane) -> Self {
+        let (d0, d1) = rayon::join(|| Derivatives::new(i0), || Derivatives::new(i1));
+        Self { i0, i1, d0, d1 }
+    }
+
+    /// The data term of pixel (x, y) at flow `f`.
+    fn at(&self, x: usize, y: usize, f: [f32; 2]) -> Data {
+        let (i0, i1, d0, d1) = (self.i0, self.i1, &self.d0, &self.d1);
+        let (w, h) = (i0.w, i0.h);
+        let i = y * w + x;
+        let (fx, fy) = (x as f32 + f[0], y as f32 + f[1]);
+        if fx < 0.0 || fy < 0.0 || fx > (w - 1) as f32 || fy > (h - 1) as f32 {
+            return Data::default();
+        }
+        // One set of bilinear weights for the six warped quantities.
+        let b = Bilinear::new(fx, fy, w, h);
+        let w1x = b.sample(&d1.x);
+        let w1y = b.sample(&d1.y);
+        let ix = 0.5 * (d0.x.data[i] + w1x);
+        let iy = 0.5 * (d0.y.data[i] + w1y);
+        let ixx = 0.5 * (d0.xx.data[i] + b.sample(&d1.xx));
+        let ixy = 0.5 * (d0.xy.data[i] + b.sample(&d1.xy));
+        let iyy = 0.5 * (d0.yy.data[i] + b.sample(&d1.yy));
+        Data {
+            ix,
+            iy,
+            it: b.sample(i1) - i0.data[i],
+            ixx,
+            ixy,
+            iyy,
+            ixt: w1x - d0.x.data[i],
+            iyt: w1y - d0.y.data[i],
+            bi: 1.0 / (ix * ix + iy * iy + ZETA2),
+            bg: 1.0 / (ixx * ixx + 2.0 * ixy * ixy + iyy * iyy + ZETA2),
+        }
+    }
 }
 
 /// Bilinear interpolation at a point inside a `w × h` grid, reusable across planes.
@@ -153,9 +162,13 @@ pub(crate) fn refine(i0: &Plane, i1: &Plane, flow: &mut [[f32; 2]], cfg: &Variat
     if cfg.fixed_point_iterations == 0 {
         return;
     }
-    let data = data_terms(i0, i1, flow);
+    let terms = DataTerms::new(i0, i1);
     let grid = RedBlack::new(i0.w, i0.h);
-    let mut colours = [0, 1].map(|c| Cells::new(grid, c, flow, &data));
+    let (red, black) = rayon::join(
+        || Cells::new(grid, 0, flow, &terms),
+        || Cells::new(grid, 1, flow, &terms),
+    );
+    let mut colours = [red, black];
     let mut psi = [0, 1].map(|_| vec![0.0f32; grid.len()]);
     let mut equations = [0, 1].map(|_| Equations::new(grid.len()));
     for _ in 0..cfg.fixed_point_iterations {
@@ -320,8 +333,8 @@ impl Equations {
 }
 
 impl Cells {
-    /// The cells of colour `c` for refining `flow` with the data terms `data` (row-major).
-    fn new(grid: RedBlack, c: usize, flow: &[[f32; 2]], data: &[Data]) -> Self {
+    /// The cells of colour `c` for refining `flow` (row-major).
+    fn new(grid: RedBlack, c: usize, flow: &[[f32; 2]], terms: &DataTerms<'_>) -> Self {
         let zeros = || vec![0.0f32; grid.len()];
         let mut cells = Self {
             base_u: zeros(),
@@ -348,7 +361,7 @@ impl Cells {
                 let (p, (_, i)) = (y * w + x, grid.cell(x, y));
                 [cells.base_u[i], cells.base_v[i]] = flow[p];
                 let d = &mut cells.data;
-                let e = data[p];
+                let e = terms.at(x, y, flow[p]);
                 (d.ix[i], d.iy[i], d.it[i]) = (e.ix, e.iy, e.it);
                 (d.ixx[i], d.ixy[i], d.iyy[i]) = (e.ixx, e.ixy, e.iyy);
                 (d.ixt[i], d.iyt[i], d.bi[i], d.bg[i]) = (e.ixt, e.iyt, e.bi, e.bg);
@@ -500,7 +513,7 @@ impl Cells {
 
     /// One SOR sweep over these cells, `other` the other colour. The cells read only the
     /// other colour's, so the order within the sweep does not matter. It runs on one
-    /// thread: a sweep is shorter than waking another.
+    /// thread: splitting the rows of the largest level over two threads measured no faster.
     fn sweep(&mut self, other: &Self, eq: &Equations, grid: RedBlack, c: usize, omega: f32) {
         for y in 0..grid.h {
             let (cells, o) = grid.row(c, y);
