@@ -31,7 +31,8 @@ impl Plane {
         Self { w, h, data }
     }
 
-    #[inline]
+    /// The value at (x, y) (the tests' reader; the flow code indexes rows directly).
+    #[cfg(test)]
     pub fn at(&self, x: usize, y: usize) -> f32 {
         self.data[y * self.w + x]
     }

@@ -27,7 +27,6 @@ fn covering(positions: &[usize], size: usize, len: usize) -> Vec<(usize, usize)>
 pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize) -> Vec<[f32; 2]> {
     let (w, h) = (i0.w, i0.h);
     let ps = patches.size;
-    let cols = covering(&patches.xs, ps, w);
     let rows = covering(&patches.ys, ps, h);
     let nx = patches.xs.len();
     let placements: Vec<(isize, isize, [f32; 4])> = patches
@@ -49,31 +48,41 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
         .collect();
     let wp = i1.w;
     let mut out = vec![[0.0f32; 2]; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, line)| {
-        let (r0, r1) = rows[y];
-        for (x, px) in line.iter_mut().enumerate() {
-            let (c0, c1) = cols[x];
-            let i0v = i0.at(x, y);
-            let (mut su, mut sv, mut sw) = (0.0f32, 0.0f32, 0.0f32);
-            for r in r0..r1 {
-                for c in c0..c1 {
-                    let k = r * nx + c;
-                    let (dx, dy, w) = placements[k];
-                    let j = (y as isize + dy) as usize * wp + (x as isize + dx) as usize;
-                    let d = &i1.data;
-                    let v = w[0] * d[j] + w[1] * d[j + 1] + w[2] * d[j + wp] + w[3] * d[j + wp + 1];
-                    let lambda = 1.0 / (v - i0v).abs().max(1.0);
-                    let u = patches.flow[k];
-                    su += lambda * u[0];
-                    sv += lambda * u[1];
-                    sw += lambda;
+    // Each row scatters the segments of the patches over it into per-pixel sums, in patch
+    // order, so each pixel sums its covering patches in the same order as a per-pixel loop
+    // would; the 12-pixel segments share one set of bilinear weights and vectorise.
+    out.par_chunks_mut(w).enumerate().for_each_init(
+        || vec![[0.0f32; 3]; w],
+        |sums, (y, line)| {
+            sums.fill([0.0; 3]);
+            let i0row = &i0.data[y * w..(y + 1) * w];
+            let (r0, r1) = rows[y];
+            for k in r0 * nx..r1 * nx {
+                let (dx, dy, wt) = placements[k];
+                let px = patches.xs[k % nx];
+                let start = (y as isize + dy) as usize * wp + (px as isize + dx) as usize;
+                let (a, b) = (
+                    &i1.data[start..][..ps + 1],
+                    &i1.data[start + wp..][..ps + 1],
+                );
+                let u = patches.flow[k];
+                let (seg, i0seg) = (&mut sums[px..px + ps], &i0row[px..px + ps]);
+                for i in 0..ps {
+                    let v = wt[0] * a[i] + wt[1] * a[i + 1] + wt[2] * b[i] + wt[3] * b[i + 1];
+                    let lambda = 1.0 / (v - i0seg[i]).abs().max(1.0);
+                    let s = &mut seg[i];
+                    s[0] += lambda * u[0];
+                    s[1] += lambda * u[1];
+                    s[2] += lambda;
                 }
             }
-            if sw > 0.0 {
-                *px = [su / sw, sv / sw];
+            for (px, s) in line.iter_mut().zip(sums.iter()) {
+                if s[2] > 0.0 {
+                    *px = [s[0] / s[2], s[1] / s[2]];
+                }
             }
-        }
-    });
+        },
+    );
     out
 }
 

@@ -134,6 +134,17 @@ struct Warp {
     v: Vec<f32>,
 }
 
+/// `out[i]` interpolated between `r0[i..i + 2]` and `r1[i..i + 2]` with weights `w`. A function
+/// of its own so that the compiler knows `out` does not overlap the rows and vectorises.
+#[inline]
+fn bilinear_row(out: &mut [f32], r0: &[f32], r1: &[f32], w: [f32; 4]) {
+    let n = out.len();
+    let (a0, a1, b0, b1) = (&r0[..n], &r0[1..=n], &r1[..n], &r1[1..=n]);
+    for i in 0..n {
+        out[i] = w[0] * a0[i] + w[1] * a1[i] + w[2] * b0[i] + w[3] * b1[i];
+    }
+}
+
 /// SSD of the mean-normalised residual and its Gauss–Newton gradient.
 struct Residual {
     ssd: f32,
@@ -171,10 +182,12 @@ impl Warp {
         for j in 0..ps {
             let r0 = &level.i1.data[(y0 + j) * wp + x0..(y0 + j) * wp + x0 + ps + 1];
             let r1 = &level.i1.data[(y0 + j + 1) * wp + x0..(y0 + j + 1) * wp + x0 + ps + 1];
-            let out = &mut self.v[j * ps..(j + 1) * ps];
-            for i in 0..ps {
-                out[i] = w00 * r0[i] + w10 * r0[i + 1] + w01 * r1[i] + w11 * r1[i + 1];
-            }
+            bilinear_row(
+                &mut self.v[j * ps..(j + 1) * ps],
+                r0,
+                r1,
+                [w00, w10, w01, w11],
+            );
         }
         // Eight independent accumulators so the reductions vectorise.
         const L: usize = 8;
