@@ -202,10 +202,16 @@ impl CameraTracker {
         }
     }
 
-    /// Stage 2 (eq. 14): realigns `frame` from its stage-1 pose `start` against `scene`, the
-    /// background with the foreground maps updated at `start`, with the `extra` terms (the
-    /// flow constraint of eq. 16–17); an accepted result amends the last pose, a failed one
-    /// leaves the tracker as it was (stage 1's pose stands).
+    /// Stage 2 (eq. 14): realigns `frame` from its stage-1 result `stage_one` against `scene`,
+    /// the background with the foreground maps updated at stage 1's pose, with the `extra`
+    /// terms (the flow constraint of eq. 16–17); an accepted result amends the last pose, a
+    /// failed one leaves the tracker as it was (stage 1's pose stands).
+    ///
+    /// The frame keeps stage 1's exposure transfer: the exposure belongs to the frame, and
+    /// stage 1 fitted it on the background alone, where the map is surest. Refitted against
+    /// a view that includes the foreground maps, it follows their appearance errors instead
+    /// (on the Bonn `crowd` slice with everything on: 20.9 cm ATE refitted, 10.3 cm kept;
+    /// docs/tracking.md).
     ///
     /// The foreground objects are the Gaussians of `scene` tagged `0..K` in `object_ids`
     /// (untagged: background). Each gets a rigid correction as an unknown of the solve, held
@@ -218,7 +224,7 @@ impl CameraTracker {
         raster: &mut dyn Rasterizer,
         scene: &GaussianCloud,
         frame: &Frame,
-        start: Pose,
+        stage_one: &TrackResult,
         extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
         let prior = self.config.foreground_prior;
@@ -226,10 +232,10 @@ impl CameraTracker {
             raster,
             scene,
             frame,
-            start,
+            stage_one.pose,
             self.config.weights,
             extra,
-            Some(&prior),
+            Some((&prior, stage_one.exposure)),
         )?;
         if result.ok {
             self.amend(result.pose);
@@ -332,8 +338,9 @@ impl CameraTracker {
     }
 
     /// The alignment from `start`: the pose and whether it passed the inlier check (else
-    /// `start`); with `objects`, `cloud`'s tagged Gaussians are foreground objects solved
-    /// for under that prior.
+    /// `start`). With `objects`, `cloud`'s tagged Gaussians are foreground objects solved
+    /// for under that prior, and the frame takes the exposure transfer given with it (stage
+    /// 1's); without, the transfer is fitted here.
     #[allow(clippy::too_many_arguments)]
     fn align_from(
         &self,
@@ -343,11 +350,12 @@ impl CameraTracker {
         start: Pose,
         weights: AppearanceWeights,
         extra: &[&dyn ResidualTerm],
-        objects: Option<&ObjectPrior>,
+        objects: Option<(&ObjectPrior, Exposure)>,
     ) -> splat_core::Result<TrackResult> {
         let cfg = &self.config;
         let levels = cfg.pyramid_levels.max(1);
         let camera = Camera::from_world_pose(frame.intrinsics, start);
+        let (objects, given_exposure) = objects.unzip();
         let prior = objects.copied().unwrap_or_default();
         let with_objects = objects.is_some_and(|p| !p.is_fixed());
         let out = raster.render(
@@ -360,7 +368,9 @@ impl CameraTracker {
         )?;
         let model = model_levels(&out, &camera, cfg.min_model_alpha, levels);
         let luminance = pyramid::luminance(&frame.rgb);
-        let exposure = if cfg.exposure_compensation {
+        let exposure = if let Some(given) = given_exposure {
+            given
+        } else if cfg.exposure_compensation {
             // A transfer that moves no luminance by half the photometric noise scale is not
             // applied: it would only add its own fitting noise where the exposure held.
             Exposure::fit(

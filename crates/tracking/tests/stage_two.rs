@@ -8,7 +8,7 @@ use splat_core::{
     Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, Rasterizer, RenderOptions,
     Twist, render,
 };
-use tracking::{CameraTracker, ObjectPrior, TrackingConfig};
+use tracking::{CameraTracker, Exposure, ObjectPrior, TrackingConfig};
 
 mod common;
 
@@ -52,24 +52,36 @@ fn observe(cloud: &GaussianCloud, k: Intrinsics, pose: Pose) -> Frame {
 /// Stage 1 then stage 2 from three predictions off by 1–3 cm: each one's (translation,
 /// rotation) error, with the foreground item as object 0 under `prior`.
 fn stage_one_and_two(prior: ObjectPrior) -> Vec<[(f64, f64); 2]> {
-    stage_one_and_two_on(&mut CpuRasterizer, prior)
+    stage_one_and_two_on(&mut CpuRasterizer, prior, 1.0)
         .iter()
-        .map(|(_, e)| *e)
+        .map(|r| r.errors)
         .collect()
 }
 
-/// [`stage_one_and_two`] rendered by `raster`, with each run's stage-2 pose.
+/// One run of [`stage_one_and_two_on`].
+struct Run {
+    /// Stage 2's pose.
+    pose: Pose,
+    /// (translation, rotation) error after stage 1 and after stage 2.
+    errors: [(f64, f64); 2],
+    /// The exposure transfer of each stage.
+    exposures: [Exposure; 2],
+}
+
+/// [`stage_one_and_two`] rendered by `raster`, on frames the camera re-exposed by
+/// `brightness`.
 fn stage_one_and_two_on(
     raster: &mut dyn Rasterizer,
     prior: ObjectPrior,
-) -> Vec<(Pose, [(f64, f64); 2])> {
+    brightness: f32,
+) -> Vec<Run> {
     let k = Intrinsics::try_new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap();
     let (background, mut item) = scene();
     item.object_ids.iter_mut().for_each(|o| *o = 0);
     let mut all = background.clone();
     all.append(&item).unwrap();
     let truth = Pose::IDENTITY;
-    let frame = observe(&all, k, truth);
+    let mut frame = observe(&all, k, truth);
     // Stage 1 leaves the item's pixels out (the dynamic mask): 3 % of the view remains.
     let item_alpha = render(
         &item,
@@ -78,6 +90,9 @@ fn stage_one_and_two_on(
     )
     .unwrap()
     .alpha;
+    for c in frame.rgb.as_mut_slice().iter_mut().flatten() {
+        *c *= brightness;
+    }
     let mut masked = frame.clone();
     for (d, a) in masked
         .depth
@@ -109,7 +124,7 @@ fn stage_one_and_two_on(
                 .track(raster, &background, &masked, predicted)
                 .unwrap();
             let two = tracker
-                .localize_stage_two(raster, &all, &frame, one.pose, &[])
+                .localize_stage_two(raster, &all, &frame, &one, &[])
                 .unwrap();
             assert!(one.ok && two.ok, "{one:?} {two:?}");
             // The tracker continues from stage 2's pose.
@@ -117,7 +132,11 @@ fn stage_one_and_two_on(
                 tracker.predict().map(|p| p.translation),
                 Some(two.pose.translation)
             );
-            (two.pose, [error(&one.pose), error(&two.pose)])
+            Run {
+                pose: two.pose,
+                errors: [error(&one.pose), error(&two.pose)],
+                exposures: [one.exposure, two.exposure],
+            }
         })
         .collect()
 }
@@ -133,6 +152,28 @@ fn stage_two_recovers_the_pose_stage_one_leaves_biased() {
         assert!(
             t2 < 0.002 && r2 < 0.0015 && t2 < t1 / 3.0,
             "stage 1 {t1} m {r1} rad, stage 2 {t2} m {r2} rad"
+        );
+    }
+}
+
+/// A frame the camera re-exposed 20 % darker than the maps: stage 1 fits the transfer on the
+/// background it sees, and stage 2 keeps it rather than refitting it against a view that
+/// includes the foreground maps; it still gains as on a frame exposed like the maps.
+#[test]
+fn stage_two_keeps_the_exposure_stage_one_fitted() {
+    let fixed = ObjectPrior {
+        sigma_m: 0.0,
+        sigma_rad: 0.0,
+    };
+    for run in stage_one_and_two_on(&mut CpuRasterizer, fixed, 0.8) {
+        let [one, two] = run.exposures;
+        assert!((one.gain - 1.25).abs() < 0.1, "stage 1 fitted {one:?}");
+        assert_eq!(two, one);
+        let [(t1, _), (t2, r2)] = run.errors;
+        assert!(
+            t2 < 0.002 && r2 < 0.0015 && t2 < t1 / 3.0,
+            "{:?}",
+            run.errors
         );
     }
 }
@@ -172,10 +213,11 @@ fn stage_two_on_the_wgpu_backend_follows_the_cpu_reference() {
         !prior.is_fixed(),
         "the item must be an unknown of the solve"
     );
-    let cpu = stage_one_and_two_on(&mut CpuRasterizer, prior);
-    let wgpu = stage_one_and_two_on(&mut gpu, prior);
-    for ((a, ea), (b, eb)) in cpu.iter().zip(&wgpu) {
-        let d = a.inverse() * *b;
+    let cpu = stage_one_and_two_on(&mut CpuRasterizer, prior, 1.0);
+    let wgpu = stage_one_and_two_on(&mut gpu, prior, 1.0);
+    for (a, b) in cpu.iter().zip(&wgpu) {
+        let (ea, eb) = (a.errors, b.errors);
+        let d = a.pose.inverse() * b.pose;
         eprintln!(
             "cpu {ea:?} wgpu {eb:?}: {:.2e} m, {:.2e} rad apart",
             d.translation.length(),

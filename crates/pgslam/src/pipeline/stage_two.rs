@@ -92,7 +92,7 @@ impl Pipeline {
             self.raster.as_mut(),
             &scene,
             &input,
-            stage_one.pose,
+            &stage_one,
             &extra,
         )?;
         self.times.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
