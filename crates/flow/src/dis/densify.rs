@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::search::{PatchFlow, Placement};
+use super::search::{PatchFlow, Placement, bilinear_row};
 use crate::plane::Plane;
 
 /// For each coordinate, the range of patch indices whose extent covers it.
@@ -52,8 +52,8 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
     // order, so each pixel sums its covering patches in the same order as a per-pixel loop
     // would; the 12-pixel segments share one set of bilinear weights and vectorise.
     out.par_chunks_mut(w).enumerate().for_each_init(
-        || vec![[0.0f32; 3]; w],
-        |sums, (y, line)| {
+        || (vec![[0.0f32; 3]; w], vec![0.0f32; ps]),
+        |(sums, warped), (y, line)| {
             sums.fill([0.0; 3]);
             let i0row = &i0.data[y * w..(y + 1) * w];
             let (r0, r1) = rows[y];
@@ -61,15 +61,16 @@ pub(crate) fn densify(patches: &PatchFlow, i0: &Plane, i1: &Plane, border: usize
                 let (dx, dy, wt) = placements[k];
                 let px = patches.xs[k % nx];
                 let start = (y as isize + dy) as usize * wp + (px as isize + dx) as usize;
-                let (a, b) = (
+                bilinear_row(
+                    warped,
                     &i1.data[start..][..ps + 1],
                     &i1.data[start + wp..][..ps + 1],
+                    wt,
                 );
                 let u = patches.flow[k];
                 let (seg, i0seg) = (&mut sums[px..px + ps], &i0row[px..px + ps]);
                 for i in 0..ps {
-                    let v = wt[0] * a[i] + wt[1] * a[i + 1] + wt[2] * b[i] + wt[3] * b[i + 1];
-                    let lambda = 1.0 / (v - i0seg[i]).abs().max(1.0);
+                    let lambda = 1.0 / (warped[i] - i0seg[i]).abs().max(1.0);
                     let s = &mut seg[i];
                     s[0] += lambda * u[0];
                     s[1] += lambda * u[1];

@@ -137,7 +137,7 @@ struct Warp {
 /// `out[i]` interpolated between `r0[i..i + 2]` and `r1[i..i + 2]` with weights `w`. A function
 /// of its own so that the compiler knows `out` does not overlap the rows and vectorises.
 #[inline]
-fn bilinear_row(out: &mut [f32], r0: &[f32], r1: &[f32], w: [f32; 4]) {
+pub(super) fn bilinear_row(out: &mut [f32], r0: &[f32], r1: &[f32], w: [f32; 4]) {
     let n = out.len();
     let (a0, a1, b0, b1) = (&r0[..n], &r0[1..=n], &r1[..n], &r1[1..=n]);
     for i in 0..n {
@@ -161,7 +161,8 @@ impl Warp {
     /// b = Σ J (e − m) = Σ J e: one pass, no stored residual.
     fn residual(&mut self, p: &Patch<'_>, u: [f32; 2]) -> Residual {
         // The presets' patch sizes get their own copies: with the size known at compile time
-        // the row loops unroll and vectorise (about a third of the search's instructions).
+        // the row loops unroll (callgrind, a 640×480 `medium` pair: 8 % fewer instructions in
+        // all, 109 M → 80 M in this function).
         match p.ps {
             8 => self.residual_sized::<8>(p, u),
             12 => self.residual_sized::<12>(p, u),
