@@ -17,7 +17,8 @@
 //!   after stage-1 tracking, grown into regions.
 //!
 //! [`InstanceTracker`] associates instances over time (mask IoU after carrying the previous
-//! masks along the flow) with births and deaths.
+//! masks along the flow, then position in the world for those hidden or cut off a while) with
+//! births and deaths.
 //!
 //! ```no_run
 //! # fn f(frame: &splat_core::Frame) -> perception::Result<()> {
@@ -44,7 +45,10 @@ mod persons;
 mod precomputed;
 mod segment;
 
-pub use associate::{InstanceTracker, InstanceTrackerConfig, Track, TrackEvents, warp_mask};
+pub use associate::{
+    InstanceTracker, InstanceTrackerConfig, Placement, Track, TrackEvents, warp_mask,
+    world_position,
+};
 pub use box_mask::{BoxMaskConfig, box_mask};
 pub use error::{Error, Result};
 pub use geometric::{BackgroundView, GeometricConfig, geometric_mask};

@@ -44,7 +44,9 @@ fn synthetic_ground_truth_reads_as_precomputed_masks_and_ids_stay_stable() {
             .zip(all)
             .filter(|(_, m)| m.area() * 1000 >= 3 * 320 * 240)
             .unzip();
-        let events = tracker.update(&instances, prev_flow.as_ref()).unwrap();
+        let events = tracker
+            .update(&instances, prev_flow.as_ref(), None)
+            .unwrap();
         for (gt, id) in gt_ids.iter().zip(&events.ids) {
             let first = *seen.entry(*gt).or_insert(*id);
             assert_eq!(

@@ -131,6 +131,7 @@ mod tests {
             mask: person.clone(),
             born: 0,
             missing: 0,
+            position: None,
         };
         let mut w = MaskWriter::create(&dir).unwrap();
         w.write(12.5, Some(&dynamic), std::iter::once(&track))

@@ -421,7 +421,21 @@ impl Pipeline {
                     .map(|p| p.detection.keypoints)
                     .collect();
                 let people: Vec<Instance> = found.persons.into_iter().map(|p| p.instance).collect();
-                let events = self.state.instances.update(&people, None)?;
+                // Placed at the predicted pose, so that a person hidden for a few frames keeps
+                // their id where the masks no longer overlap.
+                let placement =
+                    self.state
+                        .tracker
+                        .predict()
+                        .map(|world_from_camera| perception::Placement {
+                            depth: &frame.depth,
+                            intrinsics: &frame.intrinsics,
+                            world_from_camera,
+                        });
+                let events = self
+                    .state
+                    .instances
+                    .update(&people, None, placement.as_ref())?;
                 self.people_seen = Some(
                     events
                         .ids

@@ -374,16 +374,34 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
 /// The first 120 frames of the real Bonn `crowd` slice with the default masks (person detector,
 /// geometric check, ghost removal). Measured: ATE 6.96 cm; 11.6 cm with the geometric masks
 /// alone, 197.7 cm without masks (33 tracking failures).
+///
+/// The detector's people keep their ids: three people are detected in these frames, and the
+/// man on the right, hidden by the one in front in frames 104–108, keeps his id (measured: 3
+/// ids, 4 without re-identification by position, `[perception.instances] reid_frames = 0`).
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn tracks_the_first_120_real_bonn_crowd_frames_with_people_masked() {
     let seq = real("bonn/rgbd_bonn_crowd_200-449");
-    let a = ate_of(&seq, PipelineConfig::default(), 120);
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let mut ids = std::collections::BTreeSet::new();
+    for f in seq.frames().take(120) {
+        p.process(f.unwrap()).unwrap();
+        ids.extend(p.latest_instances().map(|t| t.id));
+    }
+    let a = ate(
+        seq.groundtruth.as_ref().unwrap(),
+        p.trajectory(),
+        &AteOptions::TUM,
+    )
+    .unwrap()
+    .stats
+    .rmse;
     eprintln!(
-        "Bonn crowd, first 120 frames, default masks: ATE {:.2} cm",
+        "Bonn crowd, first 120 frames, default masks: ATE {:.2} cm, person ids {ids:?}",
         100.0 * a
     );
     assert!(a < 0.10, "Bonn crowd ATE {a} m");
+    assert!(ids.len() <= 3, "three people got ids {ids:?}");
 }
 
 #[test]
