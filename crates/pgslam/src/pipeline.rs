@@ -349,7 +349,8 @@ impl Pipeline {
         // The humans follow at the stage-1 pose; a failed or image-less frame's pose and
         // colours would corrupt them.
         if track.ok && blackout.is_none() {
-            self.map_humans(&frame, track.pose)?;
+            // At the map's exposure, so that stage 2 compares like with like.
+            self.map_humans(&at_map_exposure(&frame, &track.exposure), track.pose)?;
             if self.config.tracking.stage_two {
                 track = self.localize_stage_two(&frame, track, dynamic.as_ref())?;
                 if let Some(last) = self.state.trajectory.poses.last_mut() {
@@ -1084,6 +1085,20 @@ fn union_of<const N: usize>(masks: [Option<&Mask>; N]) -> Result<Option<Mask>> {
         first.width(),
         first.height(),
     )?))
+}
+
+/// `frame` with its colours brought to the map's exposure by `exposure` (stage 1's transfer):
+/// maps fitted from each frame as it came would take on every re-exposure of the camera.
+fn at_map_exposure<'a>(frame: &'a Frame, exposure: &tracking::Exposure) -> Cow<'a, Frame> {
+    if *exposure == tracking::Exposure::IDENTITY {
+        return Cow::Borrowed(frame);
+    }
+    Cow::Owned(Frame {
+        timestamp_s: frame.timestamp_s,
+        rgb: exposure.apply_rgb(&frame.rgb),
+        depth: frame.depth.clone(),
+        intrinsics: frame.intrinsics,
+    })
 }
 
 /// Fraction of `mask`'s pixels that are set.

@@ -20,7 +20,7 @@
 //! does not show (see the tests), so the dynamic masks matter here as everywhere in
 //! tracking. The measured effect on the sequences is in `docs/tracking.md`.
 
-use splat_core::{DepthImage, Image};
+use splat_core::{DepthImage, Image, RgbImage};
 
 /// An affine brightness transfer `gain · I + bias` (luminance in [0, 1]).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -60,6 +60,18 @@ impl Exposure {
             .map(|&v| self.gain * v + self.bias)
             .collect();
         Image::from_vec(img.width(), img.height(), data).expect("same size")
+    }
+
+    /// Applies the transfer to each colour channel, clamped to [0, 1]: the luminance
+    /// ([`crate::pyramid::luminance`]) is a convex blend of the channels, so its transfer is this one's.
+    /// Maps fitted from a frame brought so keep the map's exposure instead of the frame's.
+    pub fn apply_rgb(&self, rgb: &RgbImage) -> RgbImage {
+        let data = rgb
+            .as_slice()
+            .iter()
+            .map(|p| p.map(|c| (self.gain * c + self.bias).clamp(0.0, 1.0)))
+            .collect();
+        Image::from_vec(rgb.width(), rgb.height(), data).expect("same size")
     }
 
     /// The most it moves a luminance in [0.1, 0.9] (the range of an exposed scene; affine,
@@ -211,5 +223,27 @@ mod tests {
         }
         .apply(&view);
         assert_eq!(Exposure::fit(&dark, &depth(), &view, &depth()), None);
+    }
+
+    #[test]
+    fn the_colour_transfer_moves_the_luminance_as_the_luminance_transfer_does() {
+        let e = Exposure {
+            gain: 1.2,
+            bias: -0.03,
+        };
+        let rgb = Image::from_vec(
+            3,
+            1,
+            vec![[0.2, 0.5, 0.7], [0.8, 0.1, 0.4], [0.95, 0.9, 0.99]],
+        )
+        .unwrap();
+        let via_colour = crate::pyramid::luminance(&e.apply_rgb(&rgb));
+        let via_luminance = e.apply(&crate::pyramid::luminance(&rgb));
+        for i in 0..2 {
+            let (a, b) = (via_colour.as_slice()[i], via_luminance.as_slice()[i]);
+            assert!((a - b).abs() < 1e-6, "pixel {i}: {a} against {b}");
+        }
+        // A bright pixel is clipped where the camera would have saturated.
+        assert_eq!(e.apply_rgb(&rgb).as_slice()[2], [1.0, 1.0, 1.0]);
     }
 }
