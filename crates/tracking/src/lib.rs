@@ -78,6 +78,13 @@ pub struct TrackingConfig {
     /// How far stage 2 may move each foreground object off where its map put it
     /// (`[tracking.foreground_prior]`; σ = 0 holds them fixed).
     pub foreground_prior: ObjectPrior,
+    /// Stage 2's pose more than this far (m) from stage 1's is rejected, stage 1's kept.
+    /// Stage 2 starts from stage 1's pose, accepted on the background, with foreground maps
+    /// fitted at that very pose: a correction larger than stage 1's own error is the
+    /// foreground pulling the camera (measured on Bonn `crowd`, docs/tracking.md).
+    pub stage_two_max_correction_m: f64,
+    /// The same for the rotation (rad).
+    pub stage_two_max_correction_rad: f64,
 }
 
 /// Options of the optical-flow constraint ([`FlowTerm`]); the caller supplies the observed
@@ -124,6 +131,8 @@ impl Default for TrackingConfig {
             stage_two: false,
             foreground: true,
             foreground_prior: ObjectPrior::default(),
+            stage_two_max_correction_m: 0.05,
+            stage_two_max_correction_rad: 0.035,
         }
     }
 }
@@ -133,7 +142,8 @@ impl Default for TrackingConfig {
 pub struct TrackResult {
     /// `world_from_camera` of the frame (the prediction when tracking failed).
     pub pose: Pose,
-    /// Whether the alignment passed the inlier check.
+    /// Whether the alignment passed the inlier check (and, in stage 2, stayed within the
+    /// correction limits of [`TrackingConfig`]).
     pub ok: bool,
     /// Solver statistics.
     pub alignment: Alignment,
@@ -228,7 +238,7 @@ impl CameraTracker {
         extra: &[&dyn ResidualTerm],
     ) -> splat_core::Result<TrackResult> {
         let prior = self.config.foreground_prior;
-        let result = self.align_from(
+        let mut result = self.align_from(
             raster,
             scene,
             frame,
@@ -237,6 +247,9 @@ impl CameraTracker {
             extra,
             Some((&prior, stage_one.exposure)),
         )?;
+        let correction = stage_one.pose.inverse() * result.pose;
+        result.ok &= correction.translation.length() <= self.config.stage_two_max_correction_m
+            && correction.angle_rad() <= self.config.stage_two_max_correction_rad;
         if result.ok {
             self.amend(result.pose);
         }

@@ -68,24 +68,26 @@ struct Run {
     exposures: [Exposure; 2],
 }
 
-/// [`stage_one_and_two`] rendered by `raster`, on frames the camera re-exposed by
-/// `brightness`.
-fn stage_one_and_two_on(
-    raster: &mut dyn Rasterizer,
-    prior: ObjectPrior,
-    brightness: f32,
-) -> Vec<Run> {
+/// The views of a test: the background, the scene with the item tagged as object 0, and the
+/// frame at the true pose (identity) re-exposed by `brightness`, whole and as stage 1 sees it
+/// (the item's pixels left out by the dynamic mask: 3 % of the view remains).
+struct Views {
+    background: GaussianCloud,
+    all: GaussianCloud,
+    frame: Frame,
+    masked: Frame,
+}
+
+fn views(brightness: f32) -> Views {
     let k = Intrinsics::try_new(300.0, 300.0, 159.5, 119.5, 320, 240).unwrap();
     let (background, mut item) = scene();
     item.object_ids.iter_mut().for_each(|o| *o = 0);
     let mut all = background.clone();
     all.append(&item).unwrap();
-    let truth = Pose::IDENTITY;
-    let mut frame = observe(&all, k, truth);
-    // Stage 1 leaves the item's pixels out (the dynamic mask): 3 % of the view remains.
+    let mut frame = observe(&all, k, Pose::IDENTITY);
     let item_alpha = render(
         &item,
-        &Camera::from_world_pose(k, truth),
+        &Camera::from_world_pose(k, Pose::IDENTITY),
         &RenderOptions::default(),
     )
     .unwrap()
@@ -104,6 +106,36 @@ fn stage_one_and_two_on(
             *d = 0.0;
         }
     }
+    Views {
+        background,
+        all,
+        frame,
+        masked,
+    }
+}
+
+/// A prediction off the true pose by `s` (m, and s/3 rad).
+fn predicted(s: f64) -> Pose {
+    Pose::exp(Twist {
+        rho: DVec3::new(s, -s, 0.0),
+        phi: DVec3::new(0.0, 0.0, s / 3.0),
+    })
+}
+
+/// [`stage_one_and_two`] rendered by `raster`, on frames the camera re-exposed by
+/// `brightness`.
+fn stage_one_and_two_on(
+    raster: &mut dyn Rasterizer,
+    prior: ObjectPrior,
+    brightness: f32,
+) -> Vec<Run> {
+    let Views {
+        background,
+        all,
+        frame,
+        masked,
+    } = views(brightness);
+    let truth = Pose::IDENTITY;
     let error = |p: &Pose| {
         let e = p.inverse() * truth;
         (e.translation.length(), e.angle_rad())
@@ -115,13 +147,9 @@ fn stage_one_and_two_on(
     [0.01, 0.02, 0.03]
         .iter()
         .map(|&s| {
-            let predicted = Pose::exp(Twist {
-                rho: DVec3::new(s, -s, 0.0),
-                phi: DVec3::new(0.0, 0.0, s / 3.0),
-            });
             let mut tracker = CameraTracker::new(config);
             let one = tracker
-                .track(raster, &background, &masked, predicted)
+                .track(raster, &background, &masked, predicted(s))
                 .unwrap();
             let two = tracker
                 .localize_stage_two(raster, &all, &frame, &one, &[])
@@ -176,6 +204,51 @@ fn stage_two_keeps_the_exposure_stage_one_fitted() {
             run.errors
         );
     }
+}
+
+/// A foreground map 10 cm off where the item is, held fixed, pulls stage 2 away from the
+/// truth that stage 1 found on the background: the correction limit rejects that pose, and
+/// the tracker goes on from stage 1's.
+#[test]
+fn a_stage_two_correction_beyond_the_limit_is_rejected() {
+    let Views {
+        background,
+        mut all,
+        frame,
+        masked,
+    } = views(1.0);
+    for (m, o) in all.means.iter_mut().zip(&all.object_ids) {
+        if *o == 0 {
+            m.x += 0.1;
+        }
+    }
+    let run = |limit_m: f64| {
+        let mut tracker = CameraTracker::new(TrackingConfig {
+            foreground_prior: ObjectPrior {
+                sigma_m: 0.0,
+                sigma_rad: 0.0,
+            },
+            stage_two_max_correction_m: limit_m,
+            ..TrackingConfig::default()
+        });
+        let one = tracker
+            .track(&mut CpuRasterizer, &background, &masked, predicted(0.01))
+            .unwrap();
+        let two = tracker
+            .localize_stage_two(&mut CpuRasterizer, &all, &frame, &one, &[])
+            .unwrap();
+        let moved = (one.pose.inverse() * two.pose).translation.length();
+        (one, two, moved, tracker.predict().unwrap())
+    };
+    // Without a limit to speak of, the misplaced map drags the camera centimetres off.
+    let (_, two, moved, next) = run(1.0);
+    assert!(two.ok && moved > 0.05, "stage 2 moved {moved} m");
+    assert_eq!(next.translation, two.pose.translation);
+    // Under the default 5 cm it is rejected, and stage 1's pose stands.
+    let default = TrackingConfig::default().stage_two_max_correction_m;
+    let (one, two, moved, next) = run(default);
+    assert!(one.ok && !two.ok && moved > default, "{two:?}");
+    assert_eq!(next.translation, one.pose.translation);
 }
 
 #[test]
