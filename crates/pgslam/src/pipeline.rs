@@ -372,7 +372,7 @@ impl Pipeline {
             _ => 0,
         };
         if track.ok && blackout.is_none() {
-            self.remember(&frame, track.pose, people.as_ref());
+            self.remember(&frame, track.pose, people.as_ref())?;
         } else {
             self.state.previous = None;
         }
@@ -460,7 +460,7 @@ impl Pipeline {
     /// enables and the precomputed masks; `None` when there is no such source.
     fn detect_dynamic(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
         let t = Instant::now();
-        let precomputed = self.precomputed_mask(frame)?;
+        let precomputed = self.precomputed_mask(frame, None)?;
         let geometric = if self.config.perception.geometric {
             Some(self.geometric(frame, pose)?)
         } else {
@@ -472,15 +472,19 @@ impl Pipeline {
     }
 
     /// Keeps `frame` as the first image of the next frame's optical flow, when the flow
-    /// constraint or the items need one.
-    fn remember(&mut self, frame: &Frame, pose: Pose, people: Option<&Mask>) {
+    /// constraint or the items need one, with its people: those the detector found
+    /// (`detected`) and the precomputed masks' persons, which the items' motion segmentation
+    /// must not take for rigid items.
+    fn remember(&mut self, frame: &Frame, pose: Pose, detected: Option<&Mask>) -> Result<()> {
         if self.config.tracking.flow_constraint || self.config.items.enabled {
+            let precomputed = self.precomputed_mask(frame, Some(perception::Class::Person))?;
             self.state.previous = Some(Previous {
                 frame: frame.clone(),
                 pose,
-                people: people.cloned(),
+                people: union_of([detected, precomputed.as_ref()])?,
             });
         }
+        Ok(())
     }
 
     /// Rigid items (§IV-B) between the last tracked frame and `frame` at its stage-1 `pose`:
@@ -595,15 +599,22 @@ impl Pipeline {
         )?)
     }
 
-    /// Every precomputed instance of the frame's timestamp, at the processing resolution and
-    /// with the configured margin.
-    fn precomputed_mask(&mut self, frame: &Frame) -> Result<Option<Mask>> {
+    /// Every precomputed instance of the frame's timestamp (of `class` only, when given), at
+    /// the processing resolution and with the configured margin.
+    fn precomputed_mask(
+        &mut self,
+        frame: &Frame,
+        class: Option<perception::Class>,
+    ) -> Result<Option<Mask>> {
         let Some(instances) = self.precomputed_instances(frame)? else {
             return Ok(None);
         };
         let (w, h) = frame.depth.size();
         let mut all = Image::new(w, h, false);
-        for (_, inst) in instances.iter() {
+        for (_, inst) in instances
+            .iter()
+            .filter(|(_, i)| class.is_none_or(|c| i.class == c))
+        {
             let m = downscale_any(&inst.mask, (w, h)).ok_or_else(|| {
                 crate::Error::Invalid(format!(
                     "a precomputed mask of {:?} px does not divide into frames of {:?} px",
@@ -837,9 +848,12 @@ impl Pipeline {
         // first frame.
         let people = self.detect_people(&frame)?;
         let t = Instant::now();
-        let dynamic = union_of([people.as_ref(), self.precomputed_mask(&frame)?.as_ref()])?;
+        let dynamic = union_of([
+            people.as_ref(),
+            self.precomputed_mask(&frame, None)?.as_ref(),
+        ])?;
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
-        self.remember(&frame, pose, people.as_ref());
+        self.remember(&frame, pose, people.as_ref())?;
         let observation = match &dynamic {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),

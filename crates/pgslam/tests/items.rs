@@ -7,22 +7,18 @@
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 
-use datasets::{OpenOptions, Sequence, Trajectory};
+use datasets::{Sequence, Trajectory};
 use eval::{AlignmentMode, Association, AteOptions, item_error, pose_alignment};
 use pgslam::{Pipeline, PipelineConfig, PrecomputedFlow, RunOptions};
+
+mod common;
 
 /// A synthetic `moving_box` sequence (seed 7, 640×480, processed at half resolution as by
 /// default) of `frames` frames, opened.
 fn moving_box(frames: usize, name: &str) -> (PathBuf, Sequence) {
-    let dir = std::env::temp_dir().join(format!("pgslam-{name}-{}", std::process::id()));
-    let synth = synthetic::SynthConfig {
-        preset: synthetic::ScenePreset::MovingBox,
-        frames,
-        ..synthetic::SynthConfig::default()
-    };
-    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
-    (dir, seq)
+    let name = format!("pgslam-{name}");
+    synthetic::temporary_sequence(synthetic::ScenePreset::MovingBox, frames, (640, 480), &name)
+        .unwrap()
 }
 
 fn items_on() -> PipelineConfig {
@@ -171,18 +167,28 @@ fn missing_offline_flow_is_an_error_naming_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The person of precomputed masks moves unlike the camera's flow, limb by limb: motion
+/// segmentation must leave them out, or their parts are born as rigid items.
+#[test]
+fn a_person_of_the_precomputed_masks_is_never_a_rigid_item() {
+    let (dir, seq) = common::walking_human(60, "person-no-item");
+    let mut cfg = items_on();
+    cfg.resolution = pgslam::Resolution::Full;
+    let mut pipeline = Pipeline::new(cfg)
+        .unwrap()
+        .with_precomputed_masks(perception::PrecomputedMasks::open(&dir.join("masks")).unwrap())
+        .with_precomputed_flow(PrecomputedFlow::open(&dir.join("flow")).unwrap());
+    for f in seq.frames() {
+        pipeline.process(f.unwrap()).unwrap();
+    }
+    // walking_human has no rigid item.
+    assert_eq!(pipeline.items().len(), 0, "items born from the walker");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_walking_person_becomes_a_human_and_is_written_to_humans() {
-    let dir = std::env::temp_dir().join(format!("pgslam-humans-{}", std::process::id()));
-    let synth = synthetic::SynthConfig {
-        preset: synthetic::ScenePreset::WalkingHuman,
-        frames: 100,
-        width: 320,
-        height: 240,
-        ..synthetic::SynthConfig::default()
-    };
-    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
+    let (dir, seq) = common::walking_human(100, "humans");
     let mut cfg = PipelineConfig::default();
     cfg.perception.network = false;
     cfg.humans.enabled = true;

@@ -12,6 +12,9 @@ use pgslam::{Pipeline, PipelineConfig};
 use splat_core::Pose;
 use synthetic::DemoRoom;
 
+mod common;
+use common::walking_human;
+
 /// The defaults without the person detector: the synthetic scenes test the pipeline's own
 /// logic and the network-free masks, with no ONNX Runtime needed; the detector runs in the
 /// data-gated tests on real frames (and MoveNet scores the synthetic bodies below its
@@ -313,22 +316,6 @@ fn tracks_a_synthetic_room_rendered_by_the_independent_rasteriser() {
         s.stats.rmse
     );
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-/// A synthetic walking_human sequence (seed 7, 320×240) of `frames` frames in a temporary
-/// folder named after `name`, opened.
-fn walking_human(frames: usize, name: &str) -> (PathBuf, Sequence) {
-    let dir = std::env::temp_dir().join(format!("pgslam-{name}-{}", std::process::id()));
-    let synth = synthetic::SynthConfig {
-        preset: synthetic::ScenePreset::WalkingHuman,
-        frames,
-        width: 320,
-        height: 240,
-        ..synthetic::SynthConfig::default()
-    };
-    synthetic::write_sequence(&synth, &dir, &mut |_| {}).unwrap();
-    let seq = Sequence::open(&dir, &OpenOptions::default()).unwrap();
-    (dir, seq)
 }
 
 /// Runs the pipeline over `seq` and returns its ATE (m).

@@ -29,7 +29,7 @@ pub use scene::{
 };
 pub use sensor::SensorModel;
 pub use texture::SolidTexture;
-pub use write::{SynthConfig, SynthSummary, write_sequence};
+pub use write::{SynthConfig, SynthSummary, temporary_sequence, write_sequence};
 
 use glam::DVec3;
 use smpl::BodyPose;

@@ -109,6 +109,31 @@ fn tum_line(t: f64, p: &Pose) -> String {
     )
 }
 
+/// A `frames`-long `preset` sequence (seed 7) of `width`×`height`, written into the system's
+/// temporary folder under `<name>-<process id>` and opened as a dataset sequence: the round
+/// trip the other crates' tests make. The caller removes the folder.
+///
+/// # Errors
+/// As [`write_sequence`], or a sequence that does not open.
+pub fn temporary_sequence(
+    preset: ScenePreset,
+    frames: usize,
+    (width, height): (u32, u32),
+    name: &str,
+) -> Result<(std::path::PathBuf, datasets::Sequence)> {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let cfg = SynthConfig {
+        preset,
+        frames,
+        width,
+        height,
+        ..SynthConfig::default()
+    };
+    write_sequence(&cfg, &dir, &mut |_| {})?;
+    let seq = datasets::Sequence::open(&dir, &datasets::OpenOptions::default())?;
+    Ok((dir, seq))
+}
+
 /// Generates and writes a sequence into `out` (created): `rgb/`, `depth/`, `rgb.txt`,
 /// `depth.txt`, `groundtruth.txt`, `masks/` (8-bit instance ids) + `classes.json`, `flow/`
 /// (`.flo` forward flow t → t+1 and `*_occ.png`, 255 = occluded or leaving), `objects.txt`,
