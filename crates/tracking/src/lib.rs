@@ -215,7 +215,8 @@ impl CameraTracker {
     /// Stage 2 (eq. 14): realigns `frame` from its stage-1 result `stage_one` against `scene`,
     /// the background with the foreground maps updated at stage 1's pose, with the `extra`
     /// terms (the flow constraint of eq. 16–17); an accepted result amends the last pose, a
-    /// failed one leaves the tracker as it was (stage 1's pose stands).
+    /// failed one leaves the tracker as it was (stage 1's pose stands). A result further from
+    /// stage 1's pose than `stage_two_max_correction_m` / `_rad` counts as failed.
     ///
     /// The frame keeps stage 1's exposure transfer: the exposure belongs to the frame, and
     /// stage 1 fitted it on the background alone, where the map is surest. Refitted against
