@@ -17,7 +17,6 @@ fn main() {
         let adapter = serde_json::json!({
             "threads": null,
             "adapter": gpu.info.name,
-            "f32_atomics": gpu.float_atomics(),
         });
         driver::run(&mut GpuRasterizer::new(gpu), adapter)
     });

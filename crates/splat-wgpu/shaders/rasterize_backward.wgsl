@@ -5,11 +5,11 @@
 // ∂C/∂α_i = c_i T_i − (B_i + T_N·bg)/(1 − α_i) (depth alike, without background), and
 // ∂A/∂α_i = T_N/(1 − α_i) for A = 1 − T_N. A clamped α (0.99) does not depend on the splat.
 // Per splat, the pixels' ten screen-space gradients are summed in workgroup memory (a fixed
-// tree) and added once per tile to the splat's slots with `accumulate` (appended: native f32
-// atomics or a compare-and-swap loop). The order in which tiles add is not fixed, so sums may
-// differ from run to run in the last bits.
-// Prepended: splat.wgsl, tile_pixel.wgsl. Appended: accumulate_atomic.wgsl or
-// accumulate_cas.wgsl.
+// tree) and stored as the tile's partial sums in the intersection's own slots. No atomics:
+// reduce_grads.wgsl then adds each splat's tiles in a fixed order, where atomic adds across
+// tiles would add in whatever order the GPU ran them and differ in the last bits from run to
+// run.
+// Prepended: splat.wgsl, tile_pixel.wgsl.
 
 // Screen-space gradients per splat, in slot order.
 const SLOTS: u32 = 10u;
@@ -22,6 +22,9 @@ const SLOTS: u32 = 10u;
 // Per region pixel: dL/d colour r, g, b and dL/d alpha; dL/d depth.
 @group(0) @binding(6) var<storage, read> v_color_alpha: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> v_depth: array<f32>;
+// Per sorted intersection, its tile's ten sums (zero where the tile's pixels stopped before
+// reaching it: the host clears the buffer).
+@group(0) @binding(8) var<storage, read_write> partials: array<f32>;
 
 // Per invocation, the ten gradients of the current splat: centre x, y, conic a, b, c,
 // opacity, colour r, g, b, depth (splat-core's SplatGrad order).
@@ -114,11 +117,9 @@ fn main(
             workgroupBarrier();
         }
         if (lid == 0u) {
+            let b = (range.x + idx) * SLOTS;
             for (var k = 0u; k < SLOTS; k = k + 1u) {
-                let v = sums[k][0];
-                if (v != 0.0) {
-                    accumulate(id * SLOTS + k, v);
-                }
+                partials[b + k] = sums[k][0];
             }
         }
         workgroupBarrier();

@@ -1,8 +1,10 @@
 // Tile binning, in two kernels over the Gaussians (one invocation each), around a prefix sum:
 // `count` writes how many 16×16 tiles each footprint covers (plus a zero after the last, so the
-// exclusive scan's final entry is the total), `emit` writes one (tile, depth) key and the
-// Gaussian's index per intersection at the scanned offset. Keys are emitted Gaussian by
-// Gaussian, so a stable sort leaves equal depths in index order, as splat-core does.
+// exclusive scan's final entry is the total), `emit` writes one (tile, depth) key per
+// intersection at the scanned offset, with that offset as its value (the sort carries it, so
+// that each sorted key can be traced back to its place in emission order, tile_ids.wgsl) and
+// the Gaussian's index in `owner`. Keys are emitted Gaussian by Gaussian, so a stable sort
+// leaves equal depths in index order, as splat-core does.
 // Prepended: dispatch.wgsl, splat.wgsl.
 
 struct Grid {
@@ -23,6 +25,8 @@ struct Grid {
 // Per tile, nonzero where a render mask selects a pixel: other tiles get no keys (as on the
 // CPU, where masked-out tiles cost nothing).
 @group(0) @binding(7) var<storage, read> active_tiles: array<u32>;
+// Per intersection in emission order, the Gaussian that emitted it.
+@group(0) @binding(8) var<storage, read_write> owner: array<u32>;
 
 fn tile_active(t: u32) -> bool {
     return grid.tiles.w == 0u || active_tiles[t] != 0u;
@@ -88,7 +92,8 @@ fn emit(
             if (tile_active(t)) {
                 keys_tile[o] = t;
                 keys_depth[o] = depth;
-                values[o] = i;
+                values[o] = o;
+                owner[o] = i;
                 o = o + 1u;
             }
         }

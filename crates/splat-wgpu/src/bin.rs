@@ -14,10 +14,12 @@ const RADIX: u32 = 256;
 /// Parameter blocks per prefix sum, one per level (256⁸ entries is beyond any buffer).
 const SCAN_LEVELS: u32 = 8;
 
-/// The sorted intersections: Gaussian index per entry, and each tile's [start, end).
+/// The sorted intersections: Gaussian index per entry, each tile's [start, end), and where
+/// each intersection, in emission order (Gaussian by Gaussian), was sorted to.
 pub(crate) struct Bins {
     pub values: wgpu::Buffer,
     pub ranges: wgpu::Buffer,
+    pub sorted_at: wgpu::Buffer,
 }
 
 /// The (bit shift, word) of each radix pass: four over the depth bits, then enough over the
@@ -104,10 +106,16 @@ impl GpuRasterizer {
         }
         let ranges = self.buffer(("ranges", 0), 8 * u64::from(n_tiles), STORAGE)?;
         enc.clear_buffer(&ranges, 0, None);
+        let ids = self.buffer(("ids", 0), bytes, STORAGE)?;
+        let sorted_at = self.buffer(("sorted_at", 0), bytes, STORAGE)?;
         if total == 0 {
-            let values = sets[0][2].clone();
-            return Ok(Bins { values, ranges });
+            return Ok(Bins {
+                values: ids,
+                ranges,
+                sorted_at,
+            });
         }
+        let owner = self.buffer(("owner", 0), bytes, STORAGE)?;
         let [tile, depth, value] = &sets[0];
         self.gpu.pass(
             enc,
@@ -120,6 +128,7 @@ impl GpuRasterizer {
                 (4, depth),
                 (5, value),
                 (7, active),
+                (8, &owner),
             ],
             self.gpu.grid(n.div_ceil(WORKGROUP)),
         );
@@ -164,17 +173,31 @@ impl GpuRasterizer {
             );
             cur = 1 - cur;
         }
-        let [tile, _, values] = &sets[cur];
+        let [tile, _, order] = &sets[cur];
         let params = self.upload(("ranges_params", 0), &from_u32(&[total, 0, 0, 0]), UNIFORM)?;
+        let grid = self.gpu.grid(total.div_ceil(WORKGROUP));
         self.gpu.pass(
             enc,
             &self.gpu.kernels.tile_ranges,
             &[(0, &params), (1, tile), (2, &ranges)],
-            self.gpu.grid(total.div_ceil(WORKGROUP)),
+            grid,
+        );
+        self.gpu.pass(
+            enc,
+            &self.gpu.kernels.tile_ids,
+            &[
+                (0, &params),
+                (1, order),
+                (2, &owner),
+                (3, &ids),
+                (4, &sorted_at),
+            ],
+            grid,
         );
         Ok(Bins {
-            values: values.clone(),
+            values: ids,
             ranges,
+            sorted_at,
         })
     }
 }

@@ -33,23 +33,11 @@ impl From<Error> for splat_core::Error {
 }
 
 /// How to open the device.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct GpuOptions {
-    /// Accumulate gradients with native f32 atomics when the adapter has them
-    /// (`SHADER_FLOAT32_ATOMIC`); `false` always uses the compare-and-swap fallback.
-    pub float_atomics: bool,
     /// Split one-dimensional launches into rows above this many workgroups (capped at the
     /// device's limit, 65 535 on most adapters); lower it to exercise the split.
     pub max_workgroups_per_dimension: Option<u32>,
-}
-
-impl Default for GpuOptions {
-    fn default() -> Self {
-        Self {
-            float_atomics: true,
-            max_workgroups_per_dimension: None,
-        }
-    }
 }
 
 /// The compute pipelines, one per kernel entry point.
@@ -62,13 +50,15 @@ pub(crate) struct Kernels {
     pub radix_histogram: wgpu::ComputePipeline,
     pub radix_scatter: wgpu::ComputePipeline,
     pub tile_ranges: wgpu::ComputePipeline,
+    pub tile_ids: wgpu::ComputePipeline,
     pub rasterize: wgpu::ComputePipeline,
     pub rasterize_backward: wgpu::ComputePipeline,
+    pub reduce_grads: wgpu::ComputePipeline,
     pub project_backward: wgpu::ComputePipeline,
 }
 
 impl Kernels {
-    fn new(device: &wgpu::Device, float_atomics: bool) -> Self {
+    fn new(device: &wgpu::Device) -> Self {
         let module = |label: &str, source: &str| {
             device.create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(label),
@@ -88,11 +78,6 @@ impl Kernels {
         let tile_keys = module("tile_keys", shaders::TILE_KEYS);
         let scan = module("scan", shaders::SCAN);
         let radix = module("radix_sort", shaders::RADIX_SORT);
-        let backward = if float_atomics {
-            shaders::RASTERIZE_BACKWARD_ATOMIC
-        } else {
-            shaders::RASTERIZE_BACKWARD_CAS
-        };
         Self {
             project: pipeline(&module("project", shaders::PROJECT), "main"),
             tile_count: pipeline(&tile_keys, "count"),
@@ -102,8 +87,13 @@ impl Kernels {
             radix_histogram: pipeline(&radix, "histogram"),
             radix_scatter: pipeline(&radix, "scatter"),
             tile_ranges: pipeline(&module("tile_ranges", shaders::TILE_RANGES), "main"),
+            tile_ids: pipeline(&module("tile_ids", shaders::TILE_IDS), "main"),
             rasterize: pipeline(&module("rasterize", shaders::RASTERIZE), "main"),
-            rasterize_backward: pipeline(&module("rasterize_backward", backward), "main"),
+            rasterize_backward: pipeline(
+                &module("rasterize_backward", shaders::RASTERIZE_BACKWARD),
+                "main",
+            ),
+            reduce_grads: pipeline(&module("reduce_grads", shaders::REDUCE_GRADS), "main"),
             project_backward: pipeline(
                 &module("project_backward", shaders::PROJECT_BACKWARD),
                 "main",
@@ -119,7 +109,6 @@ pub struct Gpu {
     pub(crate) kernels: Kernels,
     /// What the adapter reports (name, backend, device type).
     pub info: wgpu::AdapterInfo,
-    float_atomics: bool,
     max_dim: u32,
     pub(crate) max_binding: u64,
 }
@@ -145,18 +134,9 @@ impl Gpu {
             pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
                 .map_err(|e| Error::NoDevice(e.to_string()))?;
         let info = adapter.get_info();
-        let float_atomics = options.float_atomics
-            && adapter
-                .features()
-                .contains(wgpu::Features::SHADER_FLOAT32_ATOMIC);
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("pgslam"),
-            required_features: if float_atomics {
-                wgpu::Features::SHADER_FLOAT32_ATOMIC
-            } else {
-                wgpu::Features::empty()
-            },
             required_limits: limits.clone(),
             ..wgpu::DeviceDescriptor::default()
         }))
@@ -168,19 +148,13 @@ impl Gpu {
                 .max(1),
         );
         Ok(Self {
-            kernels: Kernels::new(&device, float_atomics),
+            kernels: Kernels::new(&device),
             device,
             queue,
             info,
-            float_atomics,
             max_dim,
             max_binding: limits.max_storage_buffer_binding_size,
         })
-    }
-
-    /// Whether gradients accumulate with native f32 atomics (else compare-and-swap).
-    pub fn float_atomics(&self) -> bool {
-        self.float_atomics
     }
 
     /// Records one dispatch of `kernel` over `workgroups` (x, y), with `bindings` as

@@ -6,13 +6,14 @@
 //!
 //! ```text
 //! project ─▶ tile counts ─▶ prefix sum ─▶ (tile, depth) keys ─▶ radix sort ─▶ tile ranges
-//!         ─▶ rasterize (colour, depth, alpha, top-K, final T)
-//! backward: rasterize_backward (per-tile sums, f32 atomics or CAS) ─▶ project_backward
+//!         ─▶ tile ids ─▶ rasterize (colour, depth, alpha, top-K, final T)
+//! backward: rasterize_backward (per-tile sums) ─▶ reduce_grads ─▶ project_backward
 //! ```
 //! Buffers persist across calls (they grow, never shrink), so an optimisation loop allocates
-//! only on its first step. Gradients are summed over tiles in whatever order the device runs
-//! them: unlike splat-core, they are not bitwise reproducible run to run (the differences
-//! are rounding-level; see the parity tests for the measured tolerances).
+//! only on its first step. Each tile stores its sums per splat in the intersection's own
+//! slots, and each splat's are added in the order its keys were emitted, never by atomics in
+//! the order the device ran the tiles: gradients, like renders, repeat bit for bit, as
+//! splat-core's do (they differ from splat-core's by rounding; see the parity tests).
 //!
 //! ```no_run
 //! # fn f(cloud: &splat_core::GaussianCloud, camera: &splat_core::Camera) -> splat_core::Result<()> {

@@ -36,6 +36,11 @@ pub(crate) struct LastView {
     camera_uniform: Vec<u8>,
     values: wgpu::Buffer,
     ranges: wgpu::Buffer,
+    /// The intersections, and for the backward's fixed-order sums: each Gaussian's first key
+    /// in emission order (`n + 1` entries) and where each key was sorted to.
+    intersections: u32,
+    offsets: wgpu::Buffer,
+    sorted_at: wgpu::Buffer,
 }
 
 /// What the first submission of a render leaves on the device, and the counts it read back.
@@ -151,6 +156,9 @@ impl GpuRasterizer {
             camera_uniform: uniform,
             values: bins.values,
             ranges: bins.ranges,
+            intersections: projected.intersections,
+            offsets: projected.offsets.clone(),
+            sorted_at: bins.sorted_at,
         });
         let stats = RenderStats {
             visible: projected.visible as usize,
@@ -345,6 +353,8 @@ impl GpuRasterizer {
         grads.check_size(w, h)?;
         let (n, tiles, uniform) = (last.n, last.tiles, last.camera_uniform.clone());
         let (values, ranges) = (last.values.clone(), last.ranges.clone());
+        let (offsets, sorted_at) = (last.offsets.clone(), last.sorted_at.clone());
+        let intersections = u64::from(last.intersections);
         let px = w as usize * h as usize;
         let mut v_ca = vec![0.0f32; 4 * px];
         for i in 0..px {
@@ -362,7 +372,17 @@ impl GpuRasterizer {
         let (camera, gaussians) = self.upload_scene(cloud, &uniform)?;
         let v_ca = self.upload(("v_color_alpha", 0), &from_f32(&v_ca), STORAGE)?;
         let v_d = self.upload(("v_depth", 0), &from_f32(&v_d), STORAGE)?;
+        let partials = self.buffer(
+            ("partial_grads", 0),
+            4 * SPLAT_SLOTS * intersections,
+            STORAGE,
+        )?;
         let splat_grads = self.buffer(("splat_grads", 0), 4 * SPLAT_SLOTS * n as u64, STORAGE)?;
+        let reduce_params = self.upload(
+            ("reduce_params", 0),
+            &from_u32(&[n as u32, 0, 0, 0]),
+            UNIFORM,
+        )?;
         let out_bytes = 4 * (GRAD_FLOATS * n) as u64;
         let out = self.buffer(("gaussian_grads", 0), out_bytes, STORAGE)?;
         let [params, splats, t_final, last_buf] = [
@@ -378,7 +398,7 @@ impl GpuRasterizer {
             return Err(stale());
         };
         let mut enc = self.encoder();
-        enc.clear_buffer(&splat_grads, 0, None);
+        enc.clear_buffer(&partials, 0, None);
         self.gpu.pass(
             &mut enc,
             &self.gpu.kernels.rasterize_backward,
@@ -391,9 +411,21 @@ impl GpuRasterizer {
                 (5, &last_buf),
                 (6, &v_ca),
                 (7, &v_d),
-                (8, &splat_grads),
+                (8, &partials),
             ],
             tiles,
+        );
+        self.gpu.pass(
+            &mut enc,
+            &self.gpu.kernels.reduce_grads,
+            &[
+                (0, &reduce_params),
+                (1, &offsets),
+                (2, &sorted_at),
+                (3, &partials),
+                (4, &splat_grads),
+            ],
+            self.gpu.grid((n as u32).div_ceil(WORKGROUP)),
         );
         self.gpu.pass(
             &mut enc,

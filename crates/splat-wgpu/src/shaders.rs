@@ -1,6 +1,6 @@
 //! The WGSL sources in this crate's `shaders/`, embedded at build time. A kernel file
 //! names the shared files it needs; each constant here is one complete module (shared parts
-//! first), and the backward rasterizer comes in two variants, one per accumulation method.
+//! first).
 
 macro_rules! module {
     ($($file:literal),+ $(,)?) => {
@@ -28,24 +28,18 @@ pub const RADIX_SORT: &str = module!("dispatch.wgsl", "radix_sort.wgsl");
 /// Per-tile ranges of the sorted intersections.
 pub const TILE_RANGES: &str = module!("dispatch.wgsl", "tile_ranges.wgsl");
 
+/// Each sorted intersection's Gaussian, and where each emitted key was sorted to.
+pub const TILE_IDS: &str = module!("dispatch.wgsl", "tile_ids.wgsl");
+
 /// Forward α-blending, one workgroup per 16×16 tile.
 pub const RASTERIZE: &str = module!("splat.wgsl", "tile_pixel.wgsl", "rasterize.wgsl");
 
-/// Backward α-blending, accumulating with native f32 atomics.
-pub const RASTERIZE_BACKWARD_ATOMIC: &str = module!(
-    "splat.wgsl",
-    "tile_pixel.wgsl",
-    "rasterize_backward.wgsl",
-    "accumulate_atomic.wgsl"
-);
+/// Backward α-blending: each tile's partial sums per splat.
+pub const RASTERIZE_BACKWARD: &str =
+    module!("splat.wgsl", "tile_pixel.wgsl", "rasterize_backward.wgsl");
 
-/// Backward α-blending, accumulating with a compare-and-swap loop on u32.
-pub const RASTERIZE_BACKWARD_CAS: &str = module!(
-    "splat.wgsl",
-    "tile_pixel.wgsl",
-    "rasterize_backward.wgsl",
-    "accumulate_cas.wgsl"
-);
+/// Each splat's partial sums added in a fixed order.
+pub const REDUCE_GRADS: &str = module!("dispatch.wgsl", "reduce_grads.wgsl");
 
 /// Backward of the projection, one invocation per Gaussian.
 pub const PROJECT_BACKWARD: &str = module!(
@@ -55,21 +49,16 @@ pub const PROJECT_BACKWARD: &str = module!(
     "project_backward.wgsl"
 );
 
-/// Every module (each variant) with a name, for validation.
-pub const ALL: [(&str, &str); 9] = [
+/// Every module with a name, for validation.
+pub const ALL: [(&str, &str); 10] = [
     ("project", PROJECT),
     ("tile_keys", TILE_KEYS),
     ("scan", SCAN),
     ("radix_sort", RADIX_SORT),
     ("tile_ranges", TILE_RANGES),
+    ("tile_ids", TILE_IDS),
     ("rasterize", RASTERIZE),
-    (
-        "rasterize_backward (f32 atomics)",
-        RASTERIZE_BACKWARD_ATOMIC,
-    ),
-    (
-        "rasterize_backward (compare-and-swap)",
-        RASTERIZE_BACKWARD_CAS,
-    ),
+    ("rasterize_backward", RASTERIZE_BACKWARD),
+    ("reduce_grads", REDUCE_GRADS),
     ("project_backward", PROJECT_BACKWARD),
 ];

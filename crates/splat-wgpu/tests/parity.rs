@@ -16,11 +16,8 @@ fn gpu_with(options: GpuOptions) -> GpuRasterizer {
     let gpu = Gpu::with_options(options)
         .expect("a wgpu adapter (CI installs lavapipe: apt-get install -y mesa-vulkan-drivers)");
     eprintln!(
-        "adapter: {} ({:?}, {:?}), f32 atomics: {}",
-        gpu.info.name,
-        gpu.info.backend,
-        gpu.info.device_type,
-        gpu.float_atomics()
+        "adapter: {} ({:?}, {:?})",
+        gpu.info.name, gpu.info.backend, gpu.info.device_type
     );
     GpuRasterizer::new(gpu)
 }
@@ -369,7 +366,6 @@ fn launches_wider_than_one_dispatch_dimension_are_split_into_rows() {
     // one-dimensional kernel (projection, counts, scans, sort, ranges, backward).
     let mut gpu = gpu_with(GpuOptions {
         max_workgroups_per_dimension: Some(3),
-        ..GpuOptions::default()
     });
     let (cloud, cam) = (scene(3000, 13), camera());
     let opts = RenderOptions::default();
@@ -512,8 +508,10 @@ fn gradient_parity(cpu: &Gradients, gpu: &Gradients, skip: &[bool]) -> f64 {
     groups.iter().map(|g| g.1).fold(0.0, f64::max)
 }
 
-fn backward_parity(options: GpuOptions, what: &str) {
-    let mut gpu = gpu_with(options);
+#[test]
+fn gpu_gradients_match_the_cpu_reference() {
+    let what = "backward";
+    let mut gpu = gpu();
     let cam = camera();
     let base = RenderOptions {
         background: [0.3, 0.1, 0.2],
@@ -578,28 +576,62 @@ fn backward_parity(options: GpuOptions, what: &str) {
         );
         let worst = gradient_parity(&cg, &gg, &skip);
         eprintln!("{what} / {case}: worst relative L2 difference {worst:e}");
-        // f32 sums in different orders (per-tile trees, then atomics across tiles, against
-        // splat-core's lane sums) over a few thousand fragments per Gaussian. Measured on
-        // lavapipe: ≤ 1.4e-5 for every group and case (the pose and means of the region
-        // case; ≤ 9e-6 elsewhere).
+        // f32 sums in different orders (per-tile trees, then the tiles in emission order,
+        // against splat-core's lane sums) over a few thousand fragments per Gaussian.
+        // Measured on lavapipe: ≤ 9.8e-6 for every group and case (the region case; 1.7e-6
+        // for the huge Gaussians).
         assert!(worst < 1e-4, "{what} / {case}: {worst:e}");
     }
 }
 
+/// The gradient sums do not depend on the order the GPU runs its tiles in: repeated backward
+/// passes of one render agree bit for bit (whole view and a masked render), so optimisations
+/// on the GPU repeat as they do on the CPU.
 #[test]
-fn gpu_gradients_match_the_cpu_reference_with_the_adapters_accumulation() {
-    backward_parity(GpuOptions::default(), "default accumulation");
-}
-
-#[test]
-fn gpu_gradients_match_the_cpu_reference_with_compare_and_swap() {
-    backward_parity(
-        GpuOptions {
-            float_atomics: false,
-            ..GpuOptions::default()
-        },
-        "compare-and-swap",
-    );
+fn gpu_gradients_repeat_bit_for_bit() {
+    let mut gpu = gpu();
+    let cam = camera();
+    let mask = Mask::from_vec(320, 240, (0..320 * 240).map(|i| i % 7 != 0).collect()).unwrap();
+    for (case, opts) in [
+        ("scene", RenderOptions::default()),
+        (
+            "mask",
+            RenderOptions {
+                mask: Some(&mask),
+                ..RenderOptions::default()
+            },
+        ),
+    ] {
+        let cloud = scene(2500, 50);
+        let view = gpu.render(&cloud, &cam, &opts).unwrap();
+        let grads = image_grads(320, 240, 51);
+        let first = gpu.backward(&view, &cloud, &grads.view()).unwrap();
+        let bits = |g: &Gradients| -> Vec<u32> {
+            let v3 = |v: &[Vec3]| v.iter().flat_map(|x| x.to_array()).collect::<Vec<_>>();
+            let mut all = v3(&g.means);
+            all.extend(v3(&g.log_scales));
+            all.extend(v3(&g.sh_dc));
+            all.extend(g.rotations.iter().flat_map(|q| q.to_array()));
+            all.extend(&g.opacity_logits);
+            all.iter().map(|x| x.to_bits()).collect()
+        };
+        for repeat in 1..5 {
+            let again = gpu.backward(&view, &cloud, &grads.view()).unwrap();
+            let differ = bits(&first)
+                .iter()
+                .zip(bits(&again))
+                .filter(|(a, b)| **a != *b)
+                .count();
+            assert_eq!(
+                differ, 0,
+                "{case}: repeat {repeat}: {differ} gradient entries differ"
+            );
+            assert_eq!(
+                first.pose, again.pose,
+                "{case}: repeat {repeat}: pose gradient"
+            );
+        }
+    }
 }
 
 #[test]
