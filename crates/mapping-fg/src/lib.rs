@@ -24,8 +24,8 @@ pub use human::{
     DeformationMlp, HumanConfig, HumanMap, HumanState, HumanUpdate, Humans, MlpConfig, PersonView,
 };
 pub use rigid::{
-    ItemConfig, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views, estimate_motion,
-    flow_matches,
+    ItemConfig, ItemEvidence, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views,
+    estimate_motion, flow_matches,
 };
 
 /// What can go wrong in the foreground maps.

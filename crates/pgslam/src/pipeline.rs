@@ -331,7 +331,7 @@ impl Pipeline {
         let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
-        let items = self.map_items(&frame, &track.pose)?;
+        let items = self.map_items(&frame, &track.pose, track.ok && blackout.is_none())?;
         let dynamic = union_of([
             people.as_ref(),
             self.detect_dynamic(&frame, &track.pose)?.as_ref(),
@@ -490,15 +490,19 @@ impl Pipeline {
     /// Rigid items (§IV-B) between the last tracked frame and `frame` at its stage-1 `pose`:
     /// motion segmentation of the last frame (its people excluded), the items' step to
     /// `frame`, then the pixels the items cover in `frame` (with the precomputed margin;
-    /// people are dynamic anyway); `None` when `[items]` is off.
-    fn map_items(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
+    /// people are dynamic anyway); `None` when `[items]` is off. Without a `trusted` pose
+    /// (stage 1 failed, or the frame has no image) the items are not stepped: a wrong camera
+    /// makes the background around an item seem to move with it, and the whole background
+    /// look like one rigid mover.
+    fn map_items(&mut self, frame: &Frame, pose: &Pose, trusted: bool) -> Result<Option<Mask>> {
         let cfg = self.config.items;
         if !cfg.enabled {
             return Ok(None);
         }
         let t = Instant::now();
         let k = frame.intrinsics;
-        if let Some(flow) = self.observed_flow(frame)?
+        if trusted
+            && let Some(flow) = self.observed_flow(frame)?
             && let Some(prev) = &self.state.previous
         {
             let raster = self.raster.as_mut();
@@ -530,9 +534,13 @@ impl Pipeline {
                 before: (&prev.frame, prev.pose),
                 after: (frame, *pose),
             };
+            let evidence = mapping_fg::ItemEvidence {
+                unexplained,
+                people: prev.people.as_ref(),
+            };
             self.state
                 .items
-                .update(raster, &views, &flow, &masks, unexplained, &cfg.map)?;
+                .update(raster, &views, &flow, &masks, evidence, &cfg.map)?;
         }
         let now = self
             .state

@@ -10,6 +10,7 @@ use splat_core::{Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, Rende
 use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
+use super::matches::moving_with;
 use super::motion::inliers;
 use super::{MotionEstimate, RansacConfig, estimate_motion, flow_matches};
 use crate::Result;
@@ -58,6 +59,20 @@ pub struct ItemConfig {
     pub birth_translation_m: f64,
     /// See `birth_translation_m` (degrees).
     pub birth_rotation_deg: f64,
+    /// A new item is a candidate — followed, but neither masked nor listed — until this many
+    /// steps of one consistent rigid motion confirm it (1: born at once). On real data,
+    /// patches of background with wrong flow (motion blur, the rolling shutter in fast
+    /// rotations) pass every one-frame test; their motions over a few frames go back and
+    /// forth.
+    pub birth_frames: usize,
+    /// The consistency a candidate's motion needs: over its `birth_frames` steps, the net
+    /// motion is at least this fraction of the path (of the translation or of the rotation,
+    /// whichever is larger against its birth threshold).
+    pub birth_straightness: f64,
+    /// A step that moves the item's origin faster than this (m/s) is a miss: the fit slid,
+    /// most often because the camera's pose is off and the background around the item seems
+    /// to move with it. Items carried by people move well below it.
+    pub max_speed_m_s: f64,
     /// An item missed this many frames in a row is lost: kept, no longer updated or masked.
     pub lost_after: usize,
     /// At most this many items are tracked at once.
@@ -100,6 +115,9 @@ impl Default for ItemConfig {
             still_rotation_deg: 0.3,
             birth_translation_m: 0.01,
             birth_rotation_deg: 1.0,
+            birth_frames: 3,
+            birth_straightness: 0.75,
+            max_speed_m_s: 3.0,
             lost_after: 5,
             max_items: 8,
         }
@@ -181,6 +199,42 @@ impl ItemMap {
             missing: 0,
             anchors: anchors::seed(frame, mask, &item_from_camera, cfg.match_stride),
         }))
+    }
+
+    /// Gives the item `id`, its Gaussians' tags included (a candidate gets its id when it is
+    /// confirmed, so that ids count items only).
+    pub(super) fn set_id(&mut self, id: u32) {
+        self.id = id;
+        self.map.id = id;
+        self.map.cloud.local_map_ids.fill(id);
+    }
+
+    /// Whether the item's motion since birth is one consistent rigid motion (see
+    /// [`ItemConfig::birth_straightness`]): the net translation of the item's origin, or the
+    /// net rotation, whichever path is longer against its birth threshold, is at least
+    /// `birth_straightness` of that path and exceeds the birth threshold.
+    pub(super) fn moves_consistently(&self, cfg: &ItemConfig) -> bool {
+        let poses: Vec<Pose> = self.trajectory.iter().map(|(_, p)| *p).collect();
+        let (Some(first), Some(last)) = (poses.first(), poses.last()) else {
+            return false;
+        };
+        let step_lengths = poses.windows(2).map(|w| {
+            let d = w[1] * w[0].inverse();
+            (
+                (w[1].translation - w[0].translation).length(),
+                d.angle_rad().to_degrees(),
+            )
+        });
+        let (path_m, path_deg) = step_lengths.fold((0.0, 0.0), |(t, r), (dt, dr)| (t + dt, r + dr));
+        let net_m = (last.translation - first.translation).length();
+        let net_deg = (*last * first.inverse()).angle_rad().to_degrees();
+        let (net, path, threshold) =
+            if path_m / cfg.birth_translation_m >= path_deg / cfg.birth_rotation_deg {
+                (net_m, path_m, cfg.birth_translation_m)
+            } else {
+                (net_deg, path_deg, cfg.birth_rotation_deg)
+            };
+        net > threshold && net >= cfg.birth_straightness * path
     }
 
     /// The latest `world_from_item`.
@@ -302,14 +356,17 @@ impl ItemMap {
     }
 
     /// One step t → t+1 given the item's pixels `mask` in frame t:
-    /// 1. new surface in frame t (its new-observation mask within `mask`) gets Gaussians and
-    ///    anchors (all of `mask` gets new anchors when too few are left);
+    /// 1. new surface in frame t (its new-observation mask within `mask`) gets anchors (all
+    ///    of `mask` gets new anchors when too few are left);
     /// 2. the anchors move to t+1 with the flow and `world_from_item` at t+1 is their SVD fit
-    ///    in RANSAC (outlier anchors dropped), or the item is missed;
+    ///    in RANSAC (outlier anchors dropped), or the item is missed (also when the fit moves
+    ///    it faster than `max_speed_m_s`);
     /// 3. with `refine_pose`, that pose is refined by Gauss–Newton on appearance and depth
     ///    against the item's Gaussians (the tracker, run on the item as if the camera moved
     ///    around it);
-    /// 4. the appearance is refined over the two views with the centres frozen (eq. 10).
+    /// 4. the new surface whose flow follows the item's motion (within the RANSAC's inlier
+    ///    distance) gets Gaussians;
+    /// 5. the appearance is refined over the two views with the centres frozen (eq. 10).
     ///
     /// Every view is the item's window of the frame. Returns the motion ΔM (t → t+1) when
     /// the item was found.
@@ -326,46 +383,44 @@ impl ItemMap {
     ) -> Result<Option<MotionEstimate>> {
         let ((f0, c0), (f1, c1)) = (views.before, views.after);
         let before = self.item_from(&c0);
+        let k = f1.intrinsics;
         // The view at t with the segmentation's mask replaces the rendered one kept from the
-        // last step; its new surface is added first. Views are the item's windows.
+        // last step. Views are the item's windows.
         self.map
             .keyframes
             .retain(|kf| kf.frame.timestamp_s < f0.timestamp_s);
-        if let Some(window) = Window::around_mask(mask) {
-            let (f0, mask) = (window.frame(f0), window.crop(mask));
-            let fresh = densify::new_observation_mask(
+        let window = Window::around_mask(mask);
+        let mut fresh = None;
+        if let Some(window) = &window {
+            let new_surface = densify::new_observation_mask(
                 raster,
                 &self.map.cloud,
-                &f0,
+                &window.frame(f0),
                 &before,
                 &cfg.mapping.densify,
             )?;
-            let fresh = intersect(&fresh, &mask);
-            self.map.add_gaussians(&f0, &before, &fresh, &cfg.mapping);
-            // New surface gets anchors too; too few left (occlusion, flow failures) and the
-            // anchors start over from this view.
-            let (w, h) = (
-                views.before.0.intrinsics.width,
-                views.before.0.intrinsics.height,
+            let new_surface = window.paste(
+                &intersect(&new_surface, &window.crop(mask)),
+                k.width,
+                k.height,
             );
-            let new = if self.anchors.len() < 4 * cfg.min_matches {
+            // New surface gets anchors; too few left (occlusion, flow failures) and the
+            // anchors start over from this view.
+            let seeds = if self.anchors.len() < 4 * cfg.min_matches {
                 self.anchors.clear();
-                window.paste(&mask, w, h)
+                mask
             } else {
-                window.paste(&fresh, w, h)
+                &new_surface
             };
-            let seeded = anchors::seed(views.before.0, &new, &before, cfg.match_stride);
+            let seeded = anchors::seed(f0, seeds, &before, cfg.match_stride);
             self.anchors.extend(seeded);
-            self.push_view(&f0, before, mask);
+            fresh = Some(new_surface);
         }
         let Some(motion) = self.follow_anchors(views, flow, cfg) else {
-            self.anchors.clear();
-            self.missing += 1;
-            return Ok(None);
+            return Ok(self.missed());
         };
         let predicted = motion.delta;
         let mut world_from_item = predicted;
-        let k = f1.intrinsics;
         if cfg.refine_pose {
             let start = predicted.inverse() * c1;
             if let Some((window, observed)) =
@@ -382,12 +437,33 @@ impl ItemMap {
                 }
             }
         }
+        let delta = world_from_item * self.world_from_item().inverse();
+        let dt = (f1.timestamp_s - f0.timestamp_s).abs().max(1e-3);
+        let moved = (world_from_item.translation - self.world_from_item().translation).length();
+        if moved > cfg.max_speed_m_s * dt {
+            return Ok(self.missed());
+        }
+        if let (Some(window), Some(fresh)) = (window, fresh) {
+            // Only new surface that moves with the item gets Gaussians: the segmentation's
+            // mask also takes in what touches the item in depth (a hand, the floor, a patch
+            // with wrong flow), and an item that grew over it would move it along.
+            let moving = moving_with(
+                views,
+                flow,
+                &fresh,
+                (&delta, cfg.ransac.inlier_m),
+                cfg.min_confidence,
+            )?;
+            let f0 = window.frame(f0);
+            self.map
+                .add_gaussians(&f0, &before, &window.crop(&moving), &cfg.mapping);
+            self.push_view(&f0, before, window.crop(mask));
+        }
         let after = world_from_item.inverse() * c1;
         if let Some((window, seen)) = self.windowed_mask(raster, k, &after, Some(&f1.depth), cfg)? {
             self.push_view(&window.frame(f1), after, seen);
         }
         self.map.optimize(raster, &cfg.mapping)?;
-        let delta = world_from_item * self.world_from_item().inverse();
         let motion = MotionEstimate { delta, ..motion };
         self.still_frames = if Self::is_still(&delta, cfg) {
             self.still_frames + 1
@@ -397,6 +473,13 @@ impl ItemMap {
         self.missing = 0;
         self.trajectory.push((f1.timestamp_s, world_from_item));
         Ok(Some(motion))
+    }
+
+    /// Counts a miss; the anchors start over at the next step.
+    fn missed(&mut self) -> Option<MotionEstimate> {
+        self.anchors.clear();
+        self.missing += 1;
+        None
     }
 
     /// The appearance loss (L_P + L_D, eq. 10) summed over the views the item keeps (t and
@@ -493,7 +576,8 @@ fn render_mask(
     Ok(Image::from_vec(k.width, k.height, data).expect("frame-sized"))
 }
 
-fn intersect(a: &Mask, b: &Mask) -> Mask {
+/// The pixels set in both masks.
+pub(super) fn intersect(a: &Mask, b: &Mask) -> Mask {
     let (w, h) = a.size();
     let data = a
         .as_slice()
@@ -533,6 +617,28 @@ mod tests {
         let (hit, seen, truth) = coverage(&item, &p, 1);
         assert!(hit as f64 > 0.85 * truth as f64, "{hit} of {truth}");
         assert!((seen as f64) < 1.15 * truth as f64);
+    }
+
+    #[test]
+    fn a_step_faster_than_the_speed_limit_is_a_miss() {
+        let p = pair(1.0, 1.0 / 30.0);
+        // The box's true speed over this pair, at its first view's centroid.
+        let cfg = ItemConfig::default();
+        let c = born(&p, &cfg).trajectory[0].1.translation;
+        let speed = (p.truth.transform_point(c) - c).length() * 30.0;
+        assert!(speed > 0.1, "{speed} m/s");
+        for (limit, found) in [(1.2 * speed, true), (0.8 * speed, false)] {
+            let cfg = ItemConfig {
+                max_speed_m_s: limit,
+                ..ItemConfig::default()
+            };
+            let mut item = born(&p, &cfg);
+            let step = item
+                .step(&mut CpuRasterizer, &views(&p), &p.flow, &p.masks[0], &cfg)
+                .unwrap();
+            assert_eq!(step.is_some(), found, "limit {limit} m/s, box {speed} m/s");
+            assert_eq!(item.missing, usize::from(!found));
+        }
     }
 
     #[test]

@@ -3,6 +3,7 @@
 use glam::{DVec3, Vec2};
 use splat_core::{DepthImage, Intrinsics, Mask, Pose};
 
+use super::Views;
 use crate::{Error, Result};
 
 /// The world points of `mask`'s pixels at t (`before`) and where the flow says they are at
@@ -24,6 +25,62 @@ pub fn flow_matches(
     min_confidence: f32,
     stride: u32,
 ) -> Result<(Vec<DVec3>, Vec<DVec3>)> {
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for_each_match(
+        flow,
+        mask,
+        depth,
+        k,
+        cameras,
+        (min_confidence, stride),
+        |_, b, a| {
+            before.push(b);
+            after.push(a);
+        },
+    )?;
+    Ok((before, after))
+}
+
+/// The pixels of `mask` in frame t whose flow match (as [`flow_matches`], every pixel, at the
+/// views' depths and cameras) follows the world motion `delta` (t → t+1) within `tol` m: the
+/// part of `mask` that moves with an item.
+///
+/// # Errors
+/// As [`flow_matches`].
+pub(crate) fn moving_with(
+    views: &Views<'_>,
+    flow: &flow::FlowField,
+    mask: &Mask,
+    (delta, tol): (&Pose, f64),
+    min_confidence: f32,
+) -> Result<Mask> {
+    let ((f0, c0), (f1, c1)) = (views.before, views.after);
+    let k = f0.intrinsics;
+    let mut out = Mask::new(k.width, k.height, false);
+    let inside = |b: DVec3, a: DVec3| (delta.transform_point(b) - a).length_squared() <= tol * tol;
+    for_each_match(
+        flow,
+        mask,
+        (&f0.depth, &f1.depth),
+        &k,
+        (&c0, &c1),
+        (min_confidence, 1),
+        |(x, y), b, a| *out.get_mut(x, y) |= inside(b, a),
+    )?;
+    Ok(out)
+}
+
+/// Calls `f(pixel, before, after)` for each match of [`flow_matches`] (`sampling`: the
+/// minimum confidence and the stride).
+fn for_each_match(
+    flow: &flow::FlowField,
+    mask: &Mask,
+    depth: (&DepthImage, &DepthImage),
+    k: &Intrinsics,
+    cameras: (&Pose, &Pose),
+    (min_confidence, stride): (f32, u32),
+    mut f: impl FnMut((u32, u32), DVec3, DVec3),
+) -> Result<()> {
     let size = (k.width, k.height);
     for (what, s) in [
         ("flow", (flow.width(), flow.height())),
@@ -38,7 +95,6 @@ pub fn flow_matches(
             )));
         }
     }
-    let (mut before, mut after) = (Vec::new(), Vec::new());
     let stride = stride.max(1) as usize;
     for y in (0..k.height).step_by(stride) {
         for x in (0..k.width).step_by(stride) {
@@ -46,17 +102,20 @@ pub fn flow_matches(
             if !*mask.get(x, y) || !(d0 > 0.0) || !(flow.confidence(x, y) >= min_confidence) {
                 continue;
             }
-            let f = flow.get(x, y);
-            let q = Vec2::new(x as f32 + f[0], y as f32 + f[1]);
+            let fl = flow.get(x, y);
+            let q = Vec2::new(x as f32 + fl[0], y as f32 + fl[1]);
             let Some(d1) = depth_at(depth.1, q) else {
                 continue;
             };
             let p = Vec2::new(x as f32, y as f32);
-            before.push(cameras.0.transform_point(k.unproject(p, d0).as_dvec3()));
-            after.push(cameras.1.transform_point(k.unproject(q, d1).as_dvec3()));
+            f(
+                (x, y),
+                cameras.0.transform_point(k.unproject(p, d0).as_dvec3()),
+                cameras.1.transform_point(k.unproject(q, d1).as_dvec3()),
+            );
         }
     }
-    Ok((before, after))
+    Ok(())
 }
 
 /// The depth at sub-pixel `q`: bilinear where the four neighbours are valid and lie on one
@@ -145,6 +204,50 @@ mod tests {
                 2
             )
             .is_err()
+        );
+    }
+
+    /// On the synthetic box, a mask of the box and the background around it: only the box's
+    /// pixels move with the box's motion.
+    #[test]
+    fn only_the_pixels_that_move_with_the_item_are_kept() {
+        let p = crate::rigid::test_scene::pair(1.0, 1.0 / 30.0);
+        let (w, h) = p.masks[0].size();
+        // The box's bounding rectangle grown by 20 px.
+        let on: Vec<(u32, u32)> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| *p.masks[0].get(x, y))
+            .collect();
+        let lo = |v: u32| v.saturating_sub(20);
+        let (x0, x1) = on
+            .iter()
+            .fold((w, 0), |(a, b), &(x, _)| (a.min(x), b.max(x)));
+        let (y0, y1) = on
+            .iter()
+            .fold((h, 0), |(a, b), &(_, y)| (a.min(y), b.max(y)));
+        let mut around = Mask::new(w, h, false);
+        for y in lo(y0)..(y1 + 20).min(h) {
+            for x in lo(x0)..(x1 + 20).min(w) {
+                *around.get_mut(x, y) = true;
+            }
+        }
+        let views = crate::rigid::test_scene::views(&p);
+        let kept = moving_with(&views, &p.flow, &around, (&p.truth, 0.02), 0.5).unwrap();
+        let count = |m: &Mask| m.as_slice().iter().filter(|&&b| b).count();
+        let on_box = count(&super::super::item::intersect(&kept, &p.masks[0]));
+        let background = count(&around) - count(&p.masks[0]);
+        assert!(background > 5000, "{background}");
+        // Some background pixels move like the box by chance (flow nearly equal); the box's
+        // occluded edge has no confident flow.
+        assert!(
+            count(&kept) - on_box < background / 50,
+            "{} of {background} background pixels kept",
+            count(&kept) - on_box
+        );
+        assert!(
+            on_box as f64 > 0.8 * count(&p.masks[0]) as f64,
+            "{on_box} of {} box pixels kept",
+            count(&p.masks[0])
         );
     }
 }

@@ -11,6 +11,6 @@ mod motion;
 mod test_scene;
 
 pub use item::{ItemConfig, ItemMap, Views};
-pub use items::{ItemUpdate, Items};
+pub use items::{ItemEvidence, ItemUpdate, Items};
 pub use matches::flow_matches;
 pub use motion::{MotionEstimate, RansacConfig, estimate_motion};
