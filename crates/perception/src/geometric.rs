@@ -1,9 +1,17 @@
 //! The network-free dynamic check (issue "dynamic scenes", §VI's "background" made literal):
-//! after stage-1 tracking, observed pixels whose depth lies clearly in front of or behind the
-//! rendered static background (and optionally those whose colour disagrees strongly where the
-//! depth cannot tell) seed regions; the regions grow over depth-continuous observed surface that the background
-//! does not explain, small ones are dropped as noise, and the rest is dilated by a margin,
-//! since edges of people are where depth and colour are worst.
+//! after stage-1 tracking, observed pixels whose depth lies clearly in front of the rendered
+//! static background (and optionally those whose colour disagrees strongly where the depth
+//! cannot tell) seed regions; the regions grow over depth-continuous observed surface that the
+//! background does not explain, small ones are dropped as noise, and the rest is dilated by a
+//! margin, since edges of people are where depth and colour are worst. These are the
+//! [`GeometricMasks::movers`].
+//!
+//! Pixels whose depth lies clearly *behind* the background are grown the same way into
+//! [`GeometricMasks::behind`]: there the frame sees through something the map holds (a person
+//! mapped while standing, a blurred edge, a floater). On static scenes that is the map's own
+//! error, not a mover, but it can also be a mover receding behind where it was mapped; one
+//! frame cannot tell which, so the mask is kept apart from the movers and the caller decides
+//! (the pipeline neither tracks nor maps it: docs/tuning.md).
 //!
 //! It needs a correct background where it looks: what the map has never seen (rendered alpha
 //! low) is never marked, so new static surface is mapped, not masked.
@@ -22,9 +30,8 @@ pub struct GeometricConfig {
     pub depth_ratio: f32,
     /// … and by more than this (m), which keeps the sensor's noise at short range out.
     pub depth_min_m: f32,
-    /// Also seed where the observation lies behind the background: the map holds something
-    /// that has gone (a person mapped while standing, a blurred edge), which tracking must not
-    /// use either (docs/tuning.md).
+    /// Also find where the observation lies behind the background
+    /// ([`GeometricMasks::behind`]); off, that mask stays empty.
     pub behind: bool,
     /// Seed where depth cannot tell but the colour disagrees by more than [`Self::color`]. Off
     /// by default: on real frames exposure changes and motion blur seed more than movers do.
@@ -66,15 +73,35 @@ pub struct BackgroundView<'a> {
     pub alpha: &'a Image<f32>,
 }
 
+/// What the geometric check finds in one frame (both masks frame-sized, dilated by the margin,
+/// disjoint).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeometricMasks {
+    /// Observed surface in front of the background (or of another colour, with
+    /// [`GeometricConfig::color_seeds`]): something that is not the static scene.
+    pub movers: Mask,
+    /// Observed surface behind the background: seen through something the map holds there
+    /// (mostly the map's own error; or a mover receding behind its mapped ghost). No place to
+    /// compare against the map.
+    pub behind: Mask,
+}
+
+/// Which way an observed pixel disagrees with the background.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Disagreement {
+    Front,
+    Behind,
+}
+
 /// Where `frame` disagrees with the static background seen from the same pose.
 ///
 /// # Errors
 /// [`Error::Input`] when the rendered images are not the frame's size.
-pub fn geometric_mask(
+pub fn geometric_check(
     frame: &Frame,
     background: &BackgroundView<'_>,
     cfg: &GeometricConfig,
-) -> Result<Mask> {
+) -> Result<GeometricMasks> {
     let (w, h) = frame.depth.size();
     for (what, size) in [
         ("colour", background.color.size()),
@@ -90,44 +117,72 @@ pub fn geometric_mask(
     }
     let n = (w * h) as usize;
     let observed = frame.depth.as_slice();
-    let disagrees: Vec<bool> = (0..n)
+    let disagrees: Vec<Option<Disagreement>> = (0..n)
         .map(|i| disagreement(frame, background, i, cfg))
         .collect();
     let growable: Vec<bool> = (0..n)
         .map(|i| growable(frame, background, i, cfg))
         .collect();
-    let grown = grow(&disagrees, &growable, observed, (w, h), cfg);
-    let kept = drop_small(&grown, (w, h), cfg.min_area_fraction);
-    Ok(dilate(
-        &Image::from_vec(w, h, kept).expect("frame-sized"),
-        cfg.dilate_px,
-    ))
+    let grown = |kind: Disagreement| {
+        let seeds: Vec<bool> = disagrees.iter().map(|&d| d == Some(kind)).collect();
+        grow(&seeds, &growable, observed, (w, h), cfg)
+    };
+    let (front, back) = (grown(Disagreement::Front), grown(Disagreement::Behind));
+    // Size is judged on the whole region: a mover that has stepped aside leaves a thin band
+    // in front of the map and one behind it, each of which alone may look like noise.
+    let either: Vec<bool> = front.iter().zip(&back).map(|(&f, &b)| f || b).collect();
+    let kept = drop_small(&either, (w, h), cfg.min_area_fraction);
+    let part = |grown: &[bool]| {
+        let m = grown.iter().zip(&kept).map(|(&g, &k)| g && k).collect();
+        dilate(
+            &Image::from_vec(w, h, m).expect("frame-sized"),
+            cfg.dilate_px,
+        )
+    };
+    let movers = part(&front);
+    let mut behind = part(&back);
+    // A pixel both regions reach is left out of the map's use either way; counting it as a
+    // mover keeps the masks disjoint.
+    for (b, &m) in behind.as_mut_slice().iter_mut().zip(movers.as_slice()) {
+        *b &= !m;
+    }
+    Ok(GeometricMasks { movers, behind })
 }
 
-/// Whether pixel `i` is not explained by the background: depth in front of it (or behind, with
-/// [`GeometricConfig::behind`]), or, where depth cannot tell, a strong colour difference.
-fn disagreement(frame: &Frame, bg: &BackgroundView<'_>, i: usize, cfg: &GeometricConfig) -> bool {
+/// How pixel `i` disagrees with the background, if it does: depth in front of it or behind it
+/// (behind only with [`GeometricConfig::behind`]), or, where depth cannot tell, a strong colour
+/// difference (counted as in front).
+fn disagreement(
+    frame: &Frame,
+    bg: &BackgroundView<'_>,
+    i: usize,
+    cfg: &GeometricConfig,
+) -> Option<Disagreement> {
     if !(bg.alpha.as_slice()[i] >= cfg.min_model_alpha) {
-        return false;
+        return None;
     }
     let d = frame.depth.as_slice()[i];
     let r = bg.depth.as_slice()[i];
     if d > 0.0 && r > 0.0 {
         let diff = (d - r).abs();
         if diff > cfg.depth_ratio * r && diff > cfg.depth_min_m {
-            return d < r || cfg.behind;
+            return if d < r {
+                Some(Disagreement::Front)
+            } else {
+                cfg.behind.then_some(Disagreement::Behind)
+            };
         }
         if diff <= cfg.depth_ratio * r {
             // Depth agrees: the surface is the mapped one, whatever its colour does.
-            return false;
+            return None;
         }
     }
     if !cfg.color_seeds {
-        return false;
+        return None;
     }
     let (a, b) = (frame.rgb.as_slice()[i], bg.color.as_slice()[i]);
     let dc = (0..3).map(|c| (a[c] - b[c]).abs()).sum::<f32>() / 3.0;
-    dc > cfg.color
+    (dc > cfg.color).then_some(Disagreement::Front)
 }
 
 /// Whether pixel `i` may join a region: the background covers it (what the map has not seen
@@ -281,7 +336,7 @@ mod tests {
             cfg.depth_ratio < 0.5,
             "the 1.5 m body is clearly in front of the 3 m wall"
         );
-        let m = geometric_mask(&frame, &bg, &cfg).unwrap();
+        let m = geometric_check(&frame, &bg, &cfg).unwrap().movers;
         assert!(
             *m.get(15, 14) && *m.get(8, 14) && *m.get(21, 14),
             "body and margin"
@@ -300,7 +355,9 @@ mod tests {
             depth: &depth,
             alpha: &none,
         };
-        let m = geometric_mask(&frame, &bg, &GeometricConfig::default()).unwrap();
+        let m = geometric_check(&frame, &bg, &GeometricConfig::default()).unwrap();
+        assert!(m.behind.as_slice().iter().all(|v| !v));
+        let m = m.movers;
         assert!(
             m.as_slice().iter().all(|v| !v),
             "nothing mapped, nothing dynamic"
@@ -316,7 +373,9 @@ mod tests {
             depth: &flat,
             alpha: &alpha,
         };
-        let m = geometric_mask(&f, &bg, &GeometricConfig::default()).unwrap();
+        let m = geometric_check(&f, &bg, &GeometricConfig::default()).unwrap();
+        assert!(m.behind.as_slice().iter().all(|v| !v));
+        let m = m.movers;
         assert!(m.as_slice().iter().all(|v| !v));
     }
 
@@ -330,7 +389,9 @@ mod tests {
             depth: &depth,
             alpha: &alpha,
         };
-        let m = geometric_mask(&frame, &bg, &GeometricConfig::default()).unwrap();
+        let m = geometric_check(&frame, &bg, &GeometricConfig::default()).unwrap();
+        assert!(m.behind.as_slice().iter().all(|v| !v));
+        let m = m.movers;
         assert!(m.as_slice().iter().all(|v| !v));
         let small = Image::new(4, 3, 1.0f32);
         let bad = BackgroundView {
@@ -338,6 +399,74 @@ mod tests {
             depth: &depth,
             alpha: &small,
         };
-        assert!(geometric_mask(&frame, &bad, &GeometricConfig::default()).is_err());
+        assert!(geometric_check(&frame, &bad, &GeometricConfig::default()).is_err());
+    }
+
+    #[test]
+    fn a_ghost_in_the_map_is_behind_not_a_mover() {
+        // The map holds the "person" at 1.5 m; the frame sees the 3 m wall where they stood.
+        let (frame, color, _, alpha) = scene();
+        let wall = Image::new(40, 30, 3.0f32);
+        let mut f = frame.clone();
+        f.depth = wall;
+        let ghost = frame.depth.clone();
+        let bg = BackgroundView {
+            color: &color,
+            depth: &ghost,
+            alpha: &alpha,
+        };
+        let cfg = GeometricConfig {
+            dilate_px: 2,
+            ..GeometricConfig::default()
+        };
+        let m = geometric_check(&f, &bg, &cfg).unwrap();
+        assert!(m.movers.as_slice().iter().all(|v| !v), "no mover");
+        assert!(*m.behind.get(15, 14) && *m.behind.get(8, 14));
+        assert!(!*m.behind.get(5, 14) && !*m.behind.get(30, 25));
+        let off = GeometricConfig {
+            behind: false,
+            ..cfg
+        };
+        let m = geometric_check(&f, &bg, &off).unwrap();
+        assert!(m.behind.as_slice().iter().all(|v| !v), "behind off");
+    }
+
+    #[test]
+    fn a_mover_beside_its_ghost_gives_disjoint_masks() {
+        // The map holds the body at x 10–19; it has stepped to x 22–31.
+        let (frame, color, _, alpha) = scene();
+        let (w, h) = (40u32, 30u32);
+        let moved = |x: u32, y: u32| (22..32).contains(&x) && (8..20).contains(&y);
+        let depth = Image::from_vec(
+            w,
+            h,
+            (0..w * h)
+                .map(|i| if moved(i % w, i / w) { 1.5 } else { 3.0 })
+                .collect(),
+        )
+        .unwrap();
+        let mut f = frame.clone();
+        f.depth = depth;
+        let ghost = frame.depth.clone();
+        let bg = BackgroundView {
+            color: &color,
+            depth: &ghost,
+            alpha: &alpha,
+        };
+        let cfg = GeometricConfig {
+            dilate_px: 1,
+            ..GeometricConfig::default()
+        };
+        let m = geometric_check(&f, &bg, &cfg).unwrap();
+        assert!(*m.movers.get(26, 14) && !*m.movers.get(15, 14));
+        assert!(*m.behind.get(15, 14) && !*m.behind.get(26, 14));
+        let both = m
+            .movers
+            .as_slice()
+            .iter()
+            .zip(m.behind.as_slice())
+            .filter(|&(&a, &b)| a && b)
+            .count();
+        assert_eq!(both, 0, "disjoint");
     }
 }

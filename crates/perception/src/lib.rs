@@ -51,7 +51,7 @@ pub use associate::{
 };
 pub use box_mask::{BoxMaskConfig, box_mask};
 pub use error::{Error, Result};
-pub use geometric::{BackgroundView, GeometricConfig, geometric_mask};
+pub use geometric::{BackgroundView, GeometricConfig, GeometricMasks, geometric_check};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
 pub use models::{MODELS_ENV, MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};

@@ -310,10 +310,11 @@ fn run_source<S: FrameSource>(
                 ));
                 if trace {
                     say(format!(
-                        "frame {}: tracked {}, dynamic {:.2} %",
+                        "frame {}: tracked {}, dynamic {:.2} %, behind the map {:.2} %",
                         p.processed,
                         report.tracked,
-                        100.0 * report.dynamic_fraction
+                        100.0 * report.dynamic_fraction,
+                        100.0 * report.behind_fraction
                     ));
                 }
             }
@@ -355,7 +356,11 @@ fn print_summary(a: &RunArgs, run: &Run) {
     if let (Some(p), Some(ps)) = (s.keyframe_psnr_db, s.keyframe_psnr_static_db) {
         println!("keyframe PSNR {p:.2} dB (static pixels {ps:.2} dB)");
     }
-    println!("dynamic pixels {:.1} % of all", 100.0 * s.dynamic_fraction);
+    println!(
+        "dynamic pixels {:.1} % of all; behind the map (left out, not dynamic) {:.1} %",
+        100.0 * s.dynamic_fraction,
+        100.0 * s.behind_fraction
+    );
     println!("results in {}:", a.out.display());
     for (path, what) in pgslam::outputs(&a.out) {
         let name = path.file_name().unwrap_or_default().to_string_lossy();

@@ -6,8 +6,8 @@ use std::time::Instant;
 use datasets::Trajectory;
 use mapping_bg::{BackgroundMap, Correction, LocalMap, LoopClosure, Observation};
 use perception::{
-    BackgroundView, Instance, InstanceTracker, PersonDetector, PrecomputedMasks, Track,
-    geometric_mask,
+    BackgroundView, GeometricMasks, Instance, InstanceTracker, PersonDetector, PrecomputedMasks,
+    Track, geometric_check,
 };
 use splat_core::{Camera, Frame, GaussianCloud, Image, Mask, Pose, Rasterizer, RenderOptions};
 use tracking::{CameraTracker, ResidualTerm};
@@ -52,6 +52,10 @@ pub struct FrameReport {
     pub mapping_loss: Option<f64>,
     /// Fraction of the frame's pixels marked dynamic.
     pub dynamic_fraction: f64,
+    /// Fraction of the frame's pixels that see through the map (observed surface behind what
+    /// the map holds there): left out of tracking and mapping like the dynamic ones, but not
+    /// counted among them ([`perception::GeometricMasks::behind`]).
+    pub behind_fraction: f64,
     /// Background Gaussians removed as ghosts of something that moved ([`mapping_bg::ghosts`]).
     pub ghosts_removed: usize,
 }
@@ -87,9 +91,12 @@ pub(crate) struct PipelineState {
     background: BackgroundMap,
     #[serde(with = "trajectory_serde")]
     trajectory: Trajectory,
-    /// The latest frame's dynamic pixels (processing resolution), which the next frame's first
-    /// stage-1 pass leaves out.
+    /// The latest frame's dynamic pixels (processing resolution): people, movers, items.
     dynamic: Option<Mask>,
+    /// The latest frame's dynamic pixels and those that see through the map (the geometric
+    /// check's `behind`): not mapped, and left out of the next frame's first stage-1 pass.
+    #[serde(default)]
+    untracked: Option<Mask>,
     /// The person detector's latest detection (dilated), reused between detections.
     people: Option<Mask>,
     /// Stable ids for the detected instances over time.
@@ -205,6 +212,7 @@ impl Pipeline {
                 background: BackgroundMap::new(),
                 trajectory: Trajectory::default(),
                 dynamic: None,
+                untracked: None,
                 people: None,
                 instances: InstanceTracker::new(config.perception.instances),
                 since_keyframe: 0,
@@ -326,18 +334,20 @@ impl Pipeline {
         // pixels, are left out of stage 1 (eq. 13): predict (constant velocity) and localise
         // against the background.
         let people = self.detect_people(&frame)?;
-        let first_pass = union_of([people.as_ref(), self.state.dynamic.as_ref()])?;
+        let first_pass = union_of([people.as_ref(), self.state.untracked.as_ref()])?;
         let before = self.state.tracker.clone();
         let mut track = self.localize_stage_one(&without(&frame, first_pass.as_ref()), blackout)?;
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
         let items = self.map_items(&frame, &track.pose, track.ok && blackout.is_none())?;
-        let dynamic = union_of([
-            people.as_ref(),
-            self.detect_dynamic(&frame, &track.pose)?.as_ref(),
-            items.as_ref(),
-        ])?;
-        if let Some(d) = &dynamic
+        let (movers, behind) = self.detect_dynamic(&frame, &track.pose)?;
+        let dynamic = union_of([people.as_ref(), movers.as_ref(), items.as_ref()])?;
+        // Where the frame sees through the map, the map is wrong (or a mover recedes behind
+        // its own ghost, which one frame cannot tell apart): not a mover, but tracking and
+        // mapping leave it out, and the ghost test clears the map there, so that the next
+        // frames map what is seen.
+        let untracked = union_of([dynamic.as_ref(), behind.as_ref()])?;
+        if let Some(d) = &untracked
             && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
         {
             self.state.tracker = before;
@@ -352,16 +362,17 @@ impl Pipeline {
             // At the map's exposure, so that stage 2 compares like with like.
             self.map_humans(&at_map_exposure(&frame, &track.exposure), track.pose)?;
             if self.config.tracking.stage_two {
-                track = self.localize_stage_two(&frame, track, dynamic.as_ref())?;
+                track = self.localize_stage_two(&frame, track, untracked.as_ref())?;
                 if let Some(last) = self.state.trajectory.poses.last_mut() {
                     *last = track.pose;
                 }
             }
         }
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
+        let behind_fraction = behind.as_ref().map_or(0.0, fraction);
         // Whatever moved away from where it was mapped leaves Gaussians in free space in front
         // of what its pixels now see; a failed frame's pose is too unsure to judge that.
-        let ghosts_removed = match &dynamic {
+        let ghosts_removed = match &untracked {
             Some(d) if track.ok => self.state.background.remove_ghosts(
                 &track.pose,
                 &frame.intrinsics,
@@ -376,11 +387,12 @@ impl Pipeline {
         } else {
             self.state.previous = None;
         }
-        let observation = match &dynamic {
+        let observation = match &untracked {
             Some(d) if fraction(d) > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
         };
         self.state.dynamic = dynamic;
+        self.state.untracked = untracked;
         let step = match self.mapping_step(track.ok) {
             // A frame without image content would map black Gaussians.
             _ if blackout.is_some() => MappingStep::Skip,
@@ -394,6 +406,7 @@ impl Pipeline {
             keyframe: step != MappingStep::Skip,
             mapping_loss,
             dynamic_fraction,
+            behind_fraction,
             ghosts_removed,
         })
     }
@@ -457,8 +470,13 @@ impl Pipeline {
     }
 
     /// The dynamic pixels of `frame` at `pose`, from the network-free sources the config
-    /// enables and the precomputed masks; `None` when there is no such source.
-    fn detect_dynamic(&mut self, frame: &Frame, pose: &Pose) -> Result<Option<Mask>> {
+    /// enables and the precomputed masks, and the pixels that see through the map (the
+    /// geometric check's `behind`); `None` where there is no such source.
+    fn detect_dynamic(
+        &mut self,
+        frame: &Frame,
+        pose: &Pose,
+    ) -> Result<(Option<Mask>, Option<Mask>)> {
         let t = Instant::now();
         let precomputed = self.precomputed_mask(frame, None)?;
         let geometric = if self.config.perception.geometric {
@@ -466,9 +484,9 @@ impl Pipeline {
         } else {
             None
         };
-        let mask = union_of([precomputed.as_ref(), geometric.as_ref()])?;
+        let movers = union_of([precomputed.as_ref(), geometric.as_ref().map(|g| &g.movers)])?;
         self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok(mask)
+        Ok((movers, geometric.map(|g| g.behind)))
     }
 
     /// Keeps `frame` as the first image of the next frame's optical flow, when the flow
@@ -523,11 +541,11 @@ impl Pipeline {
                 &cfg.motion,
             )?;
             let masks: Vec<Mask> = instances.into_iter().map(|i| i.mask).collect();
-            // Frame t's dynamic pixels (the geometric check's disagreement with the
-            // background, people, items): where a new item may begin.
+            // Frame t's pixels the background does not explain (the geometric check's
+            // disagreement with it, people, items): where a new item may begin.
             let unexplained = self
                 .state
-                .dynamic
+                .untracked
                 .as_ref()
                 .filter(|d| d.size() == prev.frame.depth.size());
             let views = mapping_fg::Views {
@@ -587,7 +605,7 @@ impl Pipeline {
     }
 
     /// The network-free check against the background rendered at `pose`.
-    fn geometric(&mut self, frame: &Frame, pose: &Pose) -> Result<Mask> {
+    fn geometric(&mut self, frame: &Frame, pose: &Pose) -> Result<GeometricMasks> {
         let model = self.state.background.tracking_model();
         let out = self.raster.render(
             &model,
@@ -600,7 +618,7 @@ impl Pipeline {
             depth: &depth,
             alpha: &out.alpha,
         };
-        Ok(geometric_mask(
+        Ok(geometric_check(
             frame,
             &view,
             &self.config.perception.geometric_check,
@@ -664,6 +682,7 @@ impl Pipeline {
         self.state.gap += 1;
         // Its masks say nothing about the next frame.
         self.state.dynamic = None;
+        self.state.untracked = None;
         FrameReport {
             pose: None,
             blackout,
@@ -671,6 +690,7 @@ impl Pipeline {
             keyframe: false,
             mapping_loss: None,
             dynamic_fraction: 0.0,
+            behind_fraction: 0.0,
             ghosts_removed: 0,
         }
     }
@@ -866,6 +886,7 @@ impl Pipeline {
             Some(d) if dynamic_fraction > 0.0 => Observation::masked(frame, invert(d)),
             _ => Observation::from(frame),
         };
+        self.state.untracked = dynamic.clone();
         self.state.dynamic = dynamic;
         let loss = self.state.background.initialize(
             self.raster.as_mut(),
@@ -883,6 +904,7 @@ impl Pipeline {
             keyframe: true,
             mapping_loss: Some(loss),
             dynamic_fraction,
+            behind_fraction: 0.0,
             ghosts_removed: 0,
         })
     }

@@ -348,6 +348,10 @@ pub struct RunSummary {
     pub keyframe_psnr_static_db: Option<f64>,
     /// Mean fraction of the pixels marked dynamic.
     pub dynamic_fraction: f64,
+    /// Mean fraction of the pixels that saw through the map (neither tracked nor mapped, not
+    /// counted as dynamic: [`FrameReport::behind_fraction`]).
+    #[serde(default)]
+    pub behind_fraction: f64,
     /// Background Gaussians removed as ghosts of something that moved, over the run.
     #[serde(default)]
     pub ghosts_removed: usize,
@@ -671,6 +675,8 @@ pub(crate) struct Tally {
     done: usize,
     failures: usize,
     dynamic_sum: f64,
+    #[serde(default)]
+    behind_sum: f64,
     ghosts: usize,
     skipped: Vec<SkippedFrame>,
     blackouts: Vec<BlackoutFrame>,
@@ -691,6 +697,7 @@ impl Tally {
             done: 0,
             failures: 0,
             dynamic_sum: 0.0,
+            behind_sum: 0.0,
             ghosts: 0,
             skipped: Vec::new(),
             blackouts: Vec::new(),
@@ -706,6 +713,7 @@ impl Tally {
             self.blackouts.push(BlackoutFrame { index, kind });
         }
         self.dynamic_sum += report.dynamic_fraction;
+        self.behind_sum += report.behind_fraction;
         self.ghosts += report.ghosts_removed;
     }
 
@@ -753,6 +761,7 @@ impl Tally {
             keyframe_psnr_db: None,
             keyframe_psnr_static_db: None,
             dynamic_fraction: self.dynamic_sum / self.done.max(1) as f64,
+            behind_fraction: self.behind_sum / self.done.max(1) as f64,
             ghosts_removed: self.ghosts,
             ate: None,
         }

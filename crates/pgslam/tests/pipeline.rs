@@ -207,6 +207,53 @@ fn flow_constraint_tracks_the_demo(cfg: PipelineConfig) {
     assert!(a.stats.rmse < 0.02, "ATE {} m", a.stats.rmse);
 }
 
+/// Something in the first frame that is gone from the second (a person who stood still at
+/// the start, as on Bonn): the map holds it, and the second frame sees the wall behind it.
+/// Those pixels see through the map: left out like the dynamic ones but not counted among
+/// them, and the ghost test clears the map there.
+#[test]
+fn a_ghost_in_the_map_is_seen_through_not_called_dynamic() {
+    let demo = DemoRoom::new(12);
+    let mut p = Pipeline::new(no_network()).unwrap();
+    let mut first = demo.frame(0).unwrap();
+    let (w, h) = first.depth.size();
+    let panel = |x: u32, y: u32| (w / 4..3 * w / 4).contains(&x) && (h / 4..3 * h / 4).contains(&y);
+    for y in 0..h {
+        for x in 0..w {
+            if panel(x, y) {
+                *first.depth.get_mut(x, y) *= 0.6;
+                *first.rgb.get_mut(x, y) = [0.8, 0.2, 0.2];
+            }
+        }
+    }
+    p.process(first).unwrap();
+    let seen = p.process(demo.frame(1).unwrap()).unwrap();
+    assert!(seen.tracked);
+    // The panel covers a quarter of the view.
+    assert!(
+        seen.behind_fraction > 0.15,
+        "behind the map {:.3}",
+        seen.behind_fraction
+    );
+    assert!(
+        seen.dynamic_fraction < 0.01,
+        "dynamic {:.3}",
+        seen.dynamic_fraction
+    );
+    let mut last = seen;
+    for i in 2..demo.len() {
+        last = p.process(demo.frame(i).unwrap()).unwrap();
+        assert!(last.tracked, "frame {i} lost");
+    }
+    assert!(
+        last.behind_fraction < 0.01,
+        "the map is corrected: {:.3} still behind",
+        last.behind_fraction
+    );
+    let a = ate(&demo.groundtruth, p.trajectory(), &evo_ate()).unwrap();
+    assert!(a.stats.rmse < 0.03, "ATE {} m", a.stats.rmse);
+}
+
 #[test]
 fn frames_without_depth_do_not_break_the_pipeline() {
     let demo = DemoRoom::new(20);

@@ -105,7 +105,7 @@ pub(super) fn flow_term(
         fg > 0.5 * all
     };
     let (w, h) = frame.depth.size();
-    let dynamic: Option<&Mask> = state.dynamic.as_ref().filter(|d| d.size() == (w, h));
+    let dynamic: Option<&Mask> = state.untracked.as_ref().filter(|d| d.size() == (w, h));
     Ok(Some(FlowTerm::new(
         &view,
         model,
