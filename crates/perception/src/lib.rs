@@ -31,6 +31,7 @@
 
 mod associate;
 pub mod box_mask;
+pub mod centernet;
 pub mod components;
 mod crop;
 mod error;
@@ -54,7 +55,9 @@ pub use error::{Error, Result};
 pub use geometric::{BackgroundView, GeometricConfig, GeometricMasks, geometric_check};
 pub use instance::{BBox, Class, Instance, area, bbox, id_image, iou, union};
 pub use landmarks::{BodyLandmarks, CropWindow, PoseLandmarker};
-pub use models::{MODELS_ENV, MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir};
+pub use models::{
+    CENTERNET, MODELS_ENV, MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION, models_dir,
+};
 pub use multipose::{MultiPose, PoseBox};
 pub use persons::{Detection, Person, PersonConfig, PersonDetector, Rejection};
 pub use precomputed::PrecomputedMasks;

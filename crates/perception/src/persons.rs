@@ -10,9 +10,10 @@ use std::path::Path;
 use splat_core::{DepthImage, Image, Intrinsics, Mask, RgbImage};
 
 use crate::box_mask::{BoxMaskConfig, box_mask};
+use crate::centernet::{self, CenterNet, box_iou};
 use crate::landmarks::{BodyLandmarks, PoseLandmarker, crop_for_box};
-use crate::models::{MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION};
-use crate::multipose::{MultiPose, PoseBox};
+use crate::models::{CENTERNET, MULTIPOSE, POSE_LANDMARK, SELFIE_SEGMENTATION};
+use crate::multipose::{KEYPOINTS, MultiPose, PoseBox};
 use crate::segment::PersonSegmenter;
 use crate::{Class, Error, Instance, Result, area, bbox};
 
@@ -44,6 +45,16 @@ pub struct PersonConfig {
     pub selfie: bool,
     /// Run BlazePose on each person's box for 33 landmarks (needed to fit the body model).
     pub landmarks: bool,
+    /// Also run the COCO detector CenterNet and take its people that MoveNet did not find
+    /// (no accepted MoveNet box overlaps theirs by [`Self::centernet_overlap`] IoU or more):
+    /// on the Bonn `crowd` slice MoveNet misses people CenterNet finds (docs/tuning.md).
+    pub centernet: bool,
+    /// CenterNet people scoring at least this are candidates (their masks still pass the
+    /// metric-size and area checks). Chosen on data: people on Bonn `crowd` scored 0.5–0.75,
+    /// false boxes at most 0.33 (`../shared/notes/toolchain.md`).
+    pub centernet_min_score: f32,
+    /// A CenterNet box overlapping an accepted MoveNet box by at least this IoU is that person.
+    pub centernet_overlap: f32,
     /// How a box becomes a mask.
     pub masks: BoxMaskConfig,
 }
@@ -59,6 +70,9 @@ impl Default for PersonConfig {
             min_area_fraction: 0.002,
             selfie: true,
             landmarks: true,
+            centernet: true,
+            centernet_min_score: 0.4,
+            centernet_overlap: 0.3,
             masks: BoxMaskConfig::default(),
         }
     }
@@ -112,9 +126,11 @@ pub enum Rejection {
     Area(usize),
 }
 
-/// MoveNet MultiPose boxes + depth/selfie masks + (optionally) BlazePose landmarks.
+/// MoveNet MultiPose (and, optionally, CenterNet) boxes + depth/selfie masks + (optionally)
+/// BlazePose landmarks.
 pub struct PersonDetector {
     detector: MultiPose,
+    coco: Option<CenterNet>,
     segmenter: PersonSegmenter,
     landmarker: PoseLandmarker,
     /// Thresholds.
@@ -122,14 +138,20 @@ pub struct PersonDetector {
 }
 
 impl PersonDetector {
-    /// Loads the three models from the models root `models_dir` (see [`crate::models_dir`]) on
-    /// the runtime at `runtime`.
+    /// Loads the models from the models root `models_dir` (see [`crate::models_dir`]) on the
+    /// runtime at `runtime`: MoveNet, selfie segmentation, BlazePose, and CenterNet when
+    /// [`PersonConfig::centernet`] is on.
     ///
     /// # Errors
     /// A missing or off-contract model, or a runtime that does not load.
     pub fn load(models_dir: &Path, runtime: &Path, config: PersonConfig) -> Result<Self> {
         Ok(Self {
             detector: MultiPose::load(&models_dir.join(MULTIPOSE), runtime)?,
+            coco: if config.centernet {
+                Some(CenterNet::load(&models_dir.join(CENTERNET), runtime)?)
+            } else {
+                None
+            },
             segmenter: PersonSegmenter::load(&models_dir.join(SELFIE_SEGMENTATION), runtime)?,
             landmarker: PoseLandmarker::load(&models_dir.join(POSE_LANDMARK), runtime)?,
             config,
@@ -188,14 +210,26 @@ impl PersonDetector {
             .drain(..)
             .map(|p| (p, Rejection::Score(p.score)))
             .collect();
-        let probability = if cfg.selfie && !candidates.is_empty() {
+        let coco = self.coco_people(rgb)?;
+        let probability = if cfg.selfie && !(candidates.is_empty() && coco.is_empty()) {
             Some(self.segmenter.probability(rgb)?)
         } else {
             None
         };
         let min_area = (cfg.min_area_fraction * (w * h) as f32).ceil() as usize;
-        let mut persons = Vec::new();
-        for candidate in candidates {
+        let mut persons: Vec<Person> = Vec::new();
+        // MoveNet's candidates first: their keypoints seed the masks; then CenterNet's people
+        // that none of MoveNet's accepted boxes overlaps.
+        let queue =
+            (candidates.into_iter().map(|c| (c, false))).chain(coco.into_iter().map(|c| (c, true)));
+        for (candidate, from_coco) in queue {
+            if from_coco
+                && persons
+                    .iter()
+                    .any(|p| box_iou(p.detection.bbox, candidate.bbox) >= cfg.centernet_overlap)
+            {
+                continue;
+            }
             let depth_image = depth.map(|(d, _)| d);
             let mask = box_mask(
                 &candidate,
@@ -212,7 +246,13 @@ impl PersonDetector {
             }
             let b = bbox(&mask).expect("non-empty mask");
             let height = depth.and_then(|(d, k)| metric_height(&mask, b, d, k));
-            if let Some(why) = cfg.rejection(candidate.score, height) {
+            let why = if from_coco {
+                // Its score passed CenterNet's threshold already; the metric size binds.
+                cfg.rejection(1.0, height)
+            } else {
+                cfg.rejection(candidate.score, height)
+            };
+            if let Some(why) = why {
                 rejected.push((candidate, why));
                 continue;
             }
@@ -236,6 +276,24 @@ impl PersonDetector {
             rejected,
             probability,
         })
+    }
+
+    /// CenterNet's people scoring at least [`PersonConfig::centernet_min_score`], as boxes
+    /// without keypoints; empty when CenterNet is off.
+    fn coco_people(&self, rgb: &RgbImage) -> Result<Vec<PoseBox>> {
+        let Some(net) = &self.coco else {
+            return Ok(Vec::new());
+        };
+        Ok(net
+            .detect(rgb)?
+            .into_iter()
+            .filter(|b| b.class == centernet::PERSON && b.score >= self.config.centernet_min_score)
+            .map(|b| PoseBox {
+                bbox: b.bbox,
+                score: b.score,
+                keypoints: [[0.0; 3]; KEYPOINTS],
+            })
+            .collect())
     }
 }
 

@@ -42,13 +42,20 @@ fn a_missing_model_is_an_error_naming_the_file() {
     );
 }
 
+/// fr1_rpy head240 is not free of people throughout: a man sits behind the monitor, his head
+/// and shoulders in view in frames 145–178 and 226–239 (CenterNet finds him there at scores
+/// 0.45–0.74, MoveNet does not; checked by eye). Frames 0–144 have no one.
+const FR1_PERSON_FREE: std::ops::Range<usize> = 0..145;
+/// … and frames where he is in view.
+const FR1_SEATED_PERSON: std::ops::Range<usize> = 150..175;
+
 #[test]
 #[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
 fn the_person_detector_stays_quiet_on_real_frames_without_people() {
     let (seq, det) = (real("tum/rgbd_dataset_freiburg1_rpy_head240"), detector());
     let (mut accepted, mut frames_with_fp, mut n, mut ms) = (0.0, 0, 0, 0.0);
     let mut best_rejected = 0.0f32;
-    for i in (0..seq.len()).step_by(6) {
+    for i in FR1_PERSON_FREE.step_by(6) {
         let f = seq.frame(i).unwrap();
         let t = Instant::now();
         let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
@@ -95,6 +102,87 @@ fn the_person_detector_finds_the_people_of_the_bonn_crowd_slice() {
         100.0 * fraction / n as f64
     );
     assert!(with_person * 10 >= n * 8, "{with_person} of {n}");
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup)"]
+fn a_missing_centernet_is_an_error_naming_it_and_loads_with_it_off() {
+    // A models root with every model but CenterNet.
+    let root = std::env::temp_dir().join(format!("perception-no-centernet-{}", std::process::id()));
+    for sub in ["mediapipe", "human-models"] {
+        std::fs::create_dir_all(root.join(sub)).unwrap();
+    }
+    for file in [
+        perception::MULTIPOSE,
+        perception::SELFIE_SEGMENTATION,
+        perception::POSE_LANDMARK,
+    ] {
+        std::fs::copy(perception::models_dir().join(file), root.join(file)).unwrap();
+    }
+    let runtime = ort_env::runtime_from_env().unwrap();
+    let e = PersonDetector::load(&root, &runtime, PersonConfig::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("centernet.onnx") && e.contains("not found"),
+        "{e}"
+    );
+    let off = PersonConfig {
+        centernet: false,
+        ..PersonConfig::default()
+    };
+    assert!(PersonDetector::load(&root, &runtime, off).is_ok());
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
+fn the_man_seated_behind_the_fr1_monitor_is_found() {
+    let (seq, det) = (real("tum/rgbd_dataset_freiburg1_rpy_head240"), detector());
+    let (mut found, mut n) = (0, 0);
+    for i in FR1_SEATED_PERSON.step_by(3) {
+        let f = seq.frame(i).unwrap();
+        let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+        found += usize::from(!d.persons.is_empty());
+        n += 1;
+    }
+    eprintln!("fr1_rpy: the seated man found in {found} of {n} frames");
+    assert!(found * 10 >= n * 8, "{found} of {n}");
+}
+
+/// CenterNet's people join MoveNet's (`PersonConfig::centernet`): on the Bonn slice they add
+/// people MoveNet misses, and every frame from 60 on has one.
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
+fn centernet_adds_the_people_movenet_misses_on_the_bonn_crowd_slice() {
+    let seq = real("bonn/rgbd_bonn_crowd_200-449");
+    let both = detector();
+    assert!(both.config.centernet, "on by default");
+    let movenet = PersonDetector::load_default(PersonConfig {
+        centernet: false,
+        ..PersonConfig::default()
+    })
+    .unwrap();
+    let (mut people, mut frames, mut n) = ([0usize; 2], [0usize; 2], 0);
+    for i in (60..seq.len()).step_by(10) {
+        let f = seq.frame(i).unwrap();
+        for (k, det) in [&movenet, &both].into_iter().enumerate() {
+            let d = det.detect(&f.rgb, Some((&f.depth, &f.intrinsics))).unwrap();
+            people[k] += d.persons.len();
+            frames[k] += usize::from(!d.persons.is_empty());
+        }
+        n += 1;
+    }
+    eprintln!(
+        "bonn crowd, {n} frames: MoveNet {} people in {} frames; with CenterNet {} in {}",
+        people[0], frames[0], people[1], frames[1]
+    );
+    assert_eq!(frames[1], n, "a person in every frame with CenterNet");
+    assert!(
+        people[1] >= people[0] + n / 4,
+        "CenterNet adds people: {people:?}"
+    );
 }
 
 #[test]

@@ -12,6 +12,8 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("perception.retrack_fraction", 0.0, 1.0),
     ("perception.persons.min_score", 0.0, 1.0),
     ("perception.persons.low_score", 0.0, 1.0),
+    ("perception.persons.centernet_min_score", 0.0, 1.0),
+    ("perception.persons.centernet_overlap", 0.0, 1.0),
     ("perception.persons.min_area_fraction", 0.0, 1.0),
     ("perception.persons.masks.keypoint_score", 0.0, 1.0),
     ("perception.persons.masks.selfie_probability", 0.0, 1.0),

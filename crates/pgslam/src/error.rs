@@ -63,7 +63,8 @@ pub enum Error {
     #[error(
         "the person detector ([perception] network = true, the default) cannot be loaded: \
          {source}. Run `cargo xtask setup` (or set ORT_DYLIB_PATH / PGSLAM_MODELS), or run \
-         without it: `network = false` under [perception] in a --config file"
+         without it: `network = false` under [perception] in a --config file (without \
+         CenterNet alone: `centernet = false` under [perception.persons])"
     )]
     Detector {
         /// Why it did not load.
