@@ -302,19 +302,25 @@ mod tests {
     use super::*;
     use splat_core::Intrinsics;
 
-    /// A wall at 3 m seen by the background; the frame has a 10×12 "person" at 1.5 m.
-    fn scene() -> (Frame, RgbImage, DepthImage, Image<f32>) {
+    /// A 40×30 view of a wall at 3 m with a 10×12 "person" at 1.5 m in columns `xs`.
+    fn body_depth(xs: std::ops::Range<u32>) -> DepthImage {
         let (w, h) = (40u32, 30u32);
-        let k = Intrinsics::try_new(40.0, 40.0, 19.5, 14.5, w, h).unwrap();
-        let person = |x: u32, y: u32| (10..20).contains(&x) && (8..20).contains(&y);
-        let depth = Image::from_vec(
+        let person = |x: u32, y: u32| xs.contains(&x) && (8..20).contains(&y);
+        Image::from_vec(
             w,
             h,
             (0..w * h)
                 .map(|i| if person(i % w, i / w) { 1.5 } else { 3.0 })
                 .collect(),
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// A wall at 3 m seen by the background; the frame has a 10×12 "person" at 1.5 m.
+    fn scene() -> (Frame, RgbImage, DepthImage, Image<f32>) {
+        let (w, h) = (40u32, 30u32);
+        let k = Intrinsics::try_new(40.0, 40.0, 19.5, 14.5, w, h).unwrap();
+        let depth = body_depth(10..20);
         let rgb = Image::new(w, h, [0.5f32; 3]);
         let frame = Frame::try_new(0.0, rgb.clone(), depth, k).unwrap();
         (frame, rgb, Image::new(w, h, 3.0), Image::new(w, h, 1.0))
@@ -402,24 +408,28 @@ mod tests {
         assert!(geometric_check(&frame, &bad, &GeometricConfig::default()).is_err());
     }
 
-    #[test]
-    fn a_ghost_in_the_map_is_behind_not_a_mover() {
-        // The map holds the "person" at 1.5 m; the frame sees the 3 m wall where they stood.
-        let (frame, color, _, alpha) = scene();
-        let wall = Image::new(40, 30, 3.0f32);
-        let mut f = frame.clone();
-        f.depth = wall;
-        let ghost = frame.depth.clone();
+    /// The check of a frame that observes `observed` against a map that holds the scene's body
+    /// at x 10–19 (a ghost, once the body has gone or moved).
+    fn against_the_ghost(observed: DepthImage, cfg: &GeometricConfig) -> GeometricMasks {
+        let (mut frame, color, _, alpha) = scene();
+        let ghost = std::mem::replace(&mut frame.depth, observed);
         let bg = BackgroundView {
             color: &color,
             depth: &ghost,
             alpha: &alpha,
         };
+        geometric_check(&frame, &bg, cfg).unwrap()
+    }
+
+    #[test]
+    fn a_ghost_in_the_map_is_behind_not_a_mover() {
+        // The map holds the "person" at 1.5 m; the frame sees the 3 m wall where they stood.
+        let wall = || Image::new(40, 30, 3.0f32);
         let cfg = GeometricConfig {
             dilate_px: 2,
             ..GeometricConfig::default()
         };
-        let m = geometric_check(&f, &bg, &cfg).unwrap();
+        let m = against_the_ghost(wall(), &cfg);
         assert!(m.movers.as_slice().iter().all(|v| !v), "no mover");
         assert!(*m.behind.get(15, 14) && *m.behind.get(8, 14));
         assert!(!*m.behind.get(5, 14) && !*m.behind.get(30, 25));
@@ -427,37 +437,18 @@ mod tests {
             behind: false,
             ..cfg
         };
-        let m = geometric_check(&f, &bg, &off).unwrap();
+        let m = against_the_ghost(wall(), &off);
         assert!(m.behind.as_slice().iter().all(|v| !v), "behind off");
     }
 
     #[test]
     fn a_mover_beside_its_ghost_gives_disjoint_masks() {
         // The map holds the body at x 10–19; it has stepped to x 22–31.
-        let (frame, color, _, alpha) = scene();
-        let (w, h) = (40u32, 30u32);
-        let moved = |x: u32, y: u32| (22..32).contains(&x) && (8..20).contains(&y);
-        let depth = Image::from_vec(
-            w,
-            h,
-            (0..w * h)
-                .map(|i| if moved(i % w, i / w) { 1.5 } else { 3.0 })
-                .collect(),
-        )
-        .unwrap();
-        let mut f = frame.clone();
-        f.depth = depth;
-        let ghost = frame.depth.clone();
-        let bg = BackgroundView {
-            color: &color,
-            depth: &ghost,
-            alpha: &alpha,
-        };
         let cfg = GeometricConfig {
             dilate_px: 1,
             ..GeometricConfig::default()
         };
-        let m = geometric_check(&f, &bg, &cfg).unwrap();
+        let m = against_the_ghost(body_depth(22..32), &cfg);
         assert!(*m.movers.get(26, 14) && !*m.movers.get(15, 14));
         assert!(*m.behind.get(15, 14) && !*m.behind.get(26, 14));
         let both = m
