@@ -4,7 +4,9 @@
 //! cannot tell) seed regions; the regions grow over depth-continuous observed surface that the
 //! background does not explain, small ones are dropped as noise, and the rest is dilated by a
 //! margin, since edges of people are where depth and colour are worst. These are the
-//! [`GeometricMasks::movers`].
+//! [`GeometricMasks::movers`], except what lies in bands thinner than
+//! [`GeometricConfig::min_thickness_px`] allows: [`GeometricMasks::edges`], where a map or pose
+//! a little off disagrees along the map's depth edges (people and items are blobs).
 //!
 //! Pixels whose depth lies clearly *behind* the background are grown the same way into
 //! [`GeometricMasks::behind`]: there the frame sees through something the map holds (a person
@@ -42,6 +44,11 @@ pub struct GeometricConfig {
     pub grow_ratio: f32,
     /// Regions smaller than this fraction of the frame are noise, not movers.
     pub min_area_fraction: f32,
+    /// What lies in front of the background in bands thinner than 2·this + 1 pixels (at the
+    /// processing resolution) is [`GeometricMasks::edges`], not a mover: a map or pose a
+    /// little off disagrees along its depth edges in such bands, while people and items are
+    /// blobs. 0 calls every shape a mover.
+    pub min_thickness_px: u32,
     /// The final mask is dilated by this many pixels (at the processing resolution).
     pub dilate_px: u32,
 }
@@ -58,6 +65,9 @@ impl Default for GeometricConfig {
             color: 0.35,
             grow_ratio: 0.03,
             min_area_fraction: 0.002,
+            // fr1_rpy head240's person-free frames: 1.30 % called movers at 0, 0.43 % at 2
+            // (docs/tuning.md).
+            min_thickness_px: 2,
             dilate_px: 6,
         }
     }
@@ -73,13 +83,18 @@ pub struct BackgroundView<'a> {
     pub alpha: &'a Image<f32>,
 }
 
-/// What the geometric check finds in one frame (both masks frame-sized, dilated by the margin,
-/// disjoint).
+/// What the geometric check finds in one frame (all masks frame-sized, dilated by the margin,
+/// disjoint). Tracking and mapping leave out all three; only the movers are dynamic.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GeometricMasks {
     /// Observed surface in front of the background (or of another colour, with
-    /// [`GeometricConfig::color_seeds`]): something that is not the static scene.
+    /// [`GeometricConfig::color_seeds`]), in regions thicker than
+    /// [`GeometricConfig::min_thickness_px`]: something that is not the static scene.
     pub movers: Mask,
+    /// Observed surface in front of the background in thin bands only: where the map (or the
+    /// pose) is a little off, along the map's depth edges. No mover, and no place to compare
+    /// against the map either.
+    pub edges: Mask,
     /// Observed surface behind the background: seen through something the map holds there
     /// (mostly the map's own error; or a mover receding behind its mapped ghost). No place to
     /// compare against the map.
@@ -132,21 +147,37 @@ pub fn geometric_check(
     // in front of the map and one behind it, each of which alone may look like noise.
     let either: Vec<bool> = front.iter().zip(&back).map(|(&f, &b)| f || b).collect();
     let kept = drop_small(&either, (w, h), cfg.min_area_fraction);
-    let part = |grown: &[bool]| {
-        let m = grown.iter().zip(&kept).map(|(&g, &k)| g && k).collect();
-        dilate(
-            &Image::from_vec(w, h, m).expect("frame-sized"),
-            cfg.dilate_px,
-        )
-    };
-    let movers = part(&front);
-    let mut behind = part(&back);
-    // A pixel both regions reach is left out of the map's use either way; counting it as a
-    // mover keeps the masks disjoint.
-    for (b, &m) in behind.as_mut_slice().iter_mut().zip(movers.as_slice()) {
-        *b &= !m;
+    let image = |m: Vec<bool>| Image::from_vec(w, h, m).expect("frame-sized");
+    let and =
+        |a: &[bool], b: &[bool]| -> Vec<bool> { a.iter().zip(b).map(|(&x, &y)| x && y).collect() };
+    let front = and(&front, &kept);
+    let thick = open(&image(front.clone()), cfg.min_thickness_px);
+    let thin: Vec<bool> = front
+        .iter()
+        .zip(thick.as_slice())
+        .map(|(&f, &t)| f && !t)
+        .collect();
+    // The opening keeps a subset of the front, so the three dilated masks together cover what
+    // the two of front and behind did.
+    let movers = dilate(&thick, cfg.dilate_px);
+    let mut edges = dilate(&image(thin), cfg.dilate_px);
+    let mut behind = dilate(&image(and(&back, &kept)), cfg.dilate_px);
+    // A pixel several regions reach is left out of the map's use either way; it counts as
+    // the first of movers, edges, behind, which keeps the masks disjoint.
+    for ((b, e), &m) in behind
+        .as_mut_slice()
+        .iter_mut()
+        .zip(edges.as_mut_slice())
+        .zip(movers.as_slice())
+    {
+        *e &= !m;
+        *b &= !m && !*e;
     }
-    Ok(GeometricMasks { movers, behind })
+    Ok(GeometricMasks {
+        movers,
+        edges,
+        behind,
+    })
 }
 
 /// How pixel `i` disagrees with the background, if it does: depth in front of it or behind it
@@ -295,6 +326,19 @@ pub fn dilate(mask: &Mask, radius: u32) -> Mask {
     Image::from_vec(w, h, out).expect("same size")
 }
 
+/// Morphological opening with a square of side 2·`radius` + 1: erosion (the dilation of the
+/// complement, complemented) then dilation; what is thinner than the square goes.
+fn open(mask: &Mask, radius: u32) -> Mask {
+    if radius == 0 {
+        return mask.clone();
+    }
+    let complement = |m: &Mask| {
+        let (w, h) = m.size();
+        Image::from_vec(w, h, m.as_slice().iter().map(|&v| !v).collect()).expect("same size")
+    };
+    dilate(&complement(&dilate(&complement(mask), radius)), radius)
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -326,23 +370,33 @@ mod tests {
         (frame, rgb, Image::new(w, h, 3.0), Image::new(w, h, 1.0))
     }
 
-    #[test]
-    fn a_body_in_front_of_the_background_is_masked_with_its_margin() {
-        let (frame, color, depth, alpha) = scene();
+    /// The defaults with a 2-pixel margin.
+    fn narrow_margin() -> GeometricConfig {
+        GeometricConfig {
+            dilate_px: 2,
+            ..GeometricConfig::default()
+        }
+    }
+
+    /// The check of `frame` against the wall of [`scene`].
+    fn against_the_wall(frame: &Frame, cfg: &GeometricConfig) -> GeometricMasks {
+        let (_, color, depth, alpha) = scene();
         let bg = BackgroundView {
             color: &color,
             depth: &depth,
             alpha: &alpha,
         };
-        let cfg = GeometricConfig {
-            dilate_px: 2,
-            ..GeometricConfig::default()
-        };
+        geometric_check(frame, &bg, cfg).unwrap()
+    }
+
+    #[test]
+    fn a_body_in_front_of_the_background_is_masked_with_its_margin() {
+        let cfg = narrow_margin();
         assert!(
             cfg.depth_ratio < 0.5,
             "the 1.5 m body is clearly in front of the 3 m wall"
         );
-        let m = geometric_check(&frame, &bg, &cfg).unwrap().movers;
+        let m = against_the_wall(&scene().0, &cfg).movers;
         assert!(
             *m.get(15, 14) && *m.get(8, 14) && *m.get(21, 14),
             "body and margin"
@@ -350,6 +404,34 @@ mod tests {
         assert!(!*m.get(5, 14) && !*m.get(30, 25), "the wall stays static");
         let area = m.as_slice().iter().filter(|v| **v).count();
         assert_eq!(area, 14 * 16, "10×12 dilated by 2 on each side");
+    }
+
+    #[test]
+    fn a_thin_band_in_front_of_the_background_is_an_edge_not_a_mover() {
+        // A band two pixels wide at 1.5 m before the 3 m wall (a depth edge of a map a little
+        // off), beside the 10-pixel-wide body.
+        let mut frame = scene().0;
+        for y in 8..20 {
+            for x in 30..32 {
+                *frame.depth.get_mut(x, y) = 1.5;
+            }
+        }
+        let cfg = narrow_margin();
+        let m = against_the_wall(&frame, &cfg);
+        let count = |m: &Mask| m.as_slice().iter().filter(|v| **v).count();
+        // The body is a mover as without the band; the band and its margin are edges.
+        assert_eq!(count(&m.movers), 14 * 16);
+        assert!(!*m.movers.get(30, 14) && *m.edges.get(30, 14) && *m.edges.get(33, 14));
+        assert_eq!(count(&m.edges), 6 * 16);
+        assert!(m.behind.as_slice().iter().all(|v| !v));
+        // Turned off, the band is a mover again: the three masks together are the same.
+        let all = GeometricConfig {
+            min_thickness_px: 0,
+            ..cfg
+        };
+        let n = against_the_wall(&frame, &all);
+        assert_eq!(count(&n.movers), 14 * 16 + 6 * 16);
+        assert!(n.edges.as_slice().iter().all(|v| !v));
     }
 
     #[test]

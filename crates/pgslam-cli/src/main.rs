@@ -310,11 +310,13 @@ fn run_source<S: FrameSource>(
                 ));
                 if trace {
                     say(format!(
-                        "frame {}: tracked {}, dynamic {:.2} %, behind the map {:.2} %",
+                        "frame {}: tracked {}, dynamic {:.2} %, behind the map {:.2} %, \
+                         along its edges {:.2} %",
                         p.processed,
                         report.tracked,
                         100.0 * report.dynamic_fraction,
-                        100.0 * report.behind_fraction
+                        100.0 * report.behind_fraction,
+                        100.0 * report.edge_fraction
                     ));
                 }
             }
@@ -357,9 +359,11 @@ fn print_summary(a: &RunArgs, run: &Run) {
         println!("keyframe PSNR {p:.2} dB (static pixels {ps:.2} dB)");
     }
     println!(
-        "dynamic pixels {:.1} % of all; behind the map (left out, not dynamic) {:.1} %",
+        "dynamic pixels {:.1} % of all; left out, not dynamic: behind the map {:.1} %, \
+         along its edges {:.1} %",
         100.0 * s.dynamic_fraction,
-        100.0 * s.behind_fraction
+        100.0 * s.behind_fraction,
+        100.0 * s.edge_fraction
     );
     println!("results in {}:", a.out.display());
     for (path, what) in pgslam::outputs(&a.out) {

@@ -56,6 +56,10 @@ pub struct FrameReport {
     /// the map holds there): left out of tracking and mapping like the dynamic ones, but not
     /// counted among them ([`perception::GeometricMasks::behind`]).
     pub behind_fraction: f64,
+    /// Fraction of the frame's pixels in thin bands in front of the map along its depth edges
+    /// (a map or pose a little off): left out like the dynamic ones, not counted among them
+    /// ([`perception::GeometricMasks::edges`]).
+    pub edge_fraction: f64,
     /// Background Gaussians removed as ghosts of something that moved ([`mapping_bg::ghosts`]).
     pub ghosts_removed: usize,
 }
@@ -93,8 +97,9 @@ pub(crate) struct PipelineState {
     trajectory: Trajectory,
     /// The latest frame's dynamic pixels (processing resolution): people, movers, items.
     dynamic: Option<Mask>,
-    /// The latest frame's dynamic pixels and those that see through the map (the geometric
-    /// check's `behind`): not mapped, and left out of the next frame's first stage-1 pass.
+    /// The latest frame's dynamic pixels and those where the map is wrong (the geometric
+    /// check's `behind` and `edges`): not mapped, and left out of the next frame's first
+    /// stage-1 pass.
     #[serde(default)]
     untracked: Option<Mask>,
     /// The person detector's latest detection (dilated), reused between detections.
@@ -340,13 +345,15 @@ impl Pipeline {
         // Dynamic masks at the stage-1 pose; where they mark much that the first pass used,
         // stage 1 runs again without it.
         let items = self.map_items(&frame, &track.pose, track.ok && blackout.is_none())?;
-        let (movers, behind) = self.detect_dynamic(&frame, &track.pose)?;
+        let (movers, geometric) = self.detect_dynamic(&frame, &track.pose)?;
         let dynamic = union_of([people.as_ref(), movers.as_ref(), items.as_ref()])?;
         // Where the frame sees through the map, the map is wrong (or a mover recedes behind
         // its own ghost, which one frame cannot tell apart): not a mover, but tracking and
         // mapping leave it out, and the ghost test clears the map there, so that the next
-        // frames map what is seen.
-        let untracked = union_of([dynamic.as_ref(), behind.as_ref()])?;
+        // frames map what is seen. The thin bands along the map's edges are its error too.
+        let behind = geometric.as_ref().map(|g| &g.behind);
+        let edges = geometric.as_ref().map(|g| &g.edges);
+        let untracked = union_of([dynamic.as_ref(), behind, edges])?;
         if let Some(d) = &untracked
             && newly_marked(d, first_pass.as_ref()) > self.config.perception.retrack_fraction
         {
@@ -369,7 +376,8 @@ impl Pipeline {
             }
         }
         let dynamic_fraction = dynamic.as_ref().map_or(0.0, fraction);
-        let behind_fraction = behind.as_ref().map_or(0.0, fraction);
+        let behind_fraction = behind.map_or(0.0, fraction);
+        let edge_fraction = edges.map_or(0.0, fraction);
         // Whatever moved away from where it was mapped leaves Gaussians in free space in front
         // of what its pixels now see; a failed frame's pose is too unsure to judge that.
         let ghosts_removed = match &untracked {
@@ -407,6 +415,7 @@ impl Pipeline {
             mapping_loss,
             dynamic_fraction,
             behind_fraction,
+            edge_fraction,
             ghosts_removed,
         })
     }
@@ -470,13 +479,13 @@ impl Pipeline {
     }
 
     /// The dynamic pixels of `frame` at `pose`, from the network-free sources the config
-    /// enables and the precomputed masks, and the pixels that see through the map (the
-    /// geometric check's `behind`); `None` where there is no such source.
+    /// enables and the precomputed masks (`None` where there is no such source), and the
+    /// geometric check's masks when it runs (its `behind` and `edges` are no movers).
     fn detect_dynamic(
         &mut self,
         frame: &Frame,
         pose: &Pose,
-    ) -> Result<(Option<Mask>, Option<Mask>)> {
+    ) -> Result<(Option<Mask>, Option<perception::GeometricMasks>)> {
         let t = Instant::now();
         let precomputed = self.precomputed_mask(frame, None)?;
         let geometric = if self.config.perception.geometric {
@@ -486,7 +495,7 @@ impl Pipeline {
         };
         let movers = union_of([precomputed.as_ref(), geometric.as_ref().map(|g| &g.movers)])?;
         self.times.masks_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok((movers, geometric.map(|g| g.behind)))
+        Ok((movers, geometric))
     }
 
     /// Keeps `frame` as the first image of the next frame's optical flow, when the flow
@@ -691,6 +700,7 @@ impl Pipeline {
             mapping_loss: None,
             dynamic_fraction: 0.0,
             behind_fraction: 0.0,
+            edge_fraction: 0.0,
             ghosts_removed: 0,
         }
     }
@@ -905,6 +915,7 @@ impl Pipeline {
             mapping_loss: Some(loss),
             dynamic_fraction,
             behind_fraction: 0.0,
+            edge_fraction: 0.0,
             ghosts_removed: 0,
         })
     }

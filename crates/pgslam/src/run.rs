@@ -352,6 +352,10 @@ pub struct RunSummary {
     /// counted as dynamic: [`FrameReport::behind_fraction`]).
     #[serde(default)]
     pub behind_fraction: f64,
+    /// Mean fraction of the pixels in thin bands in front of the map along its depth edges
+    /// (left out as those behind it: [`FrameReport::edge_fraction`]).
+    #[serde(default)]
+    pub edge_fraction: f64,
     /// Background Gaussians removed as ghosts of something that moved, over the run.
     #[serde(default)]
     pub ghosts_removed: usize,
@@ -677,6 +681,8 @@ pub(crate) struct Tally {
     dynamic_sum: f64,
     #[serde(default)]
     behind_sum: f64,
+    #[serde(default)]
+    edge_sum: f64,
     ghosts: usize,
     skipped: Vec<SkippedFrame>,
     blackouts: Vec<BlackoutFrame>,
@@ -698,6 +704,7 @@ impl Tally {
             failures: 0,
             dynamic_sum: 0.0,
             behind_sum: 0.0,
+            edge_sum: 0.0,
             ghosts: 0,
             skipped: Vec::new(),
             blackouts: Vec::new(),
@@ -714,6 +721,7 @@ impl Tally {
         }
         self.dynamic_sum += report.dynamic_fraction;
         self.behind_sum += report.behind_fraction;
+        self.edge_sum += report.edge_fraction;
         self.ghosts += report.ghosts_removed;
     }
 
@@ -762,6 +770,7 @@ impl Tally {
             keyframe_psnr_static_db: None,
             dynamic_fraction: self.dynamic_sum / self.done.max(1) as f64,
             behind_fraction: self.behind_sum / self.done.max(1) as f64,
+            edge_fraction: self.edge_sum / self.done.max(1) as f64,
             ghosts_removed: self.ghosts,
             ate: None,
         }

@@ -405,6 +405,45 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// fr1_rpy head240 with the defaults: the static sequence must not get worse than 3.1 cm, and
+/// on its frames without people (a man sits behind the monitor in frames 145–178 and 226–239,
+/// checked by eye; the detectors find him) the dynamic masks must cover under 1 % of the
+/// pixels. Measured (2026-12-21): 2.89 cm; 0.84 % dynamic (1.30 % before the thin bands along
+/// the map's edges were told from movers), 0.5 % of all pixels left out as such bands.
+#[test]
+#[ignore = "needs PGSLAM_DATA"]
+fn fr1_rpy_keeps_its_accuracy_and_its_person_free_frames_are_not_called_dynamic() {
+    let seq = real("tum/rgbd_dataset_freiburg1_rpy_head240");
+    let mut p = Pipeline::new(PipelineConfig::default()).unwrap();
+    let person = |i: usize| (145..=178).contains(&i) || (226..=239).contains(&i);
+    let (mut dynamic, mut n) = (0.0, 0);
+    for (i, f) in seq.frames().enumerate() {
+        let report = p.process(f.unwrap()).unwrap();
+        if !person(i) {
+            dynamic += report.dynamic_fraction;
+            n += 1;
+        }
+    }
+    let a = ate(
+        seq.groundtruth.as_ref().unwrap(),
+        p.trajectory(),
+        &AteOptions::TUM,
+    )
+    .unwrap();
+    let dynamic = dynamic / n as f64;
+    eprintln!(
+        "fr1_rpy head240: ATE {:.2} cm, {:.2} % dynamic on the {n} frames without people",
+        100.0 * a.stats.rmse,
+        100.0 * dynamic
+    );
+    assert_eq!(a.stats.pairs, 240);
+    assert!(a.stats.rmse <= 0.031, "ATE {} m", a.stats.rmse);
+    assert!(
+        dynamic < 0.01,
+        "{dynamic} of the person-free pixels dynamic"
+    );
+}
+
 /// The first 120 frames of the real Bonn `crowd` slice: ATE (m) and the person ids seen.
 fn bonn_first_120(cfg: PipelineConfig) -> (f64, std::collections::BTreeSet<u32>) {
     let seq = real("bonn/rgbd_bonn_crowd_200-449");
