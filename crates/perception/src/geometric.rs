@@ -147,21 +147,21 @@ pub fn geometric_check(
     // in front of the map and one behind it, each of which alone may look like noise.
     let either: Vec<bool> = front.iter().zip(&back).map(|(&f, &b)| f || b).collect();
     let kept = drop_small(&either, (w, h), cfg.min_area_fraction);
-    let image = |m: Vec<bool>| Image::from_vec(w, h, m).expect("frame-sized");
-    let and =
-        |a: &[bool], b: &[bool]| -> Vec<bool> { a.iter().zip(b).map(|(&x, &y)| x && y).collect() };
-    let front = and(&front, &kept);
-    let thick = open(&image(front.clone()), cfg.min_thickness_px);
-    let thin: Vec<bool> = front
-        .iter()
-        .zip(thick.as_slice())
-        .map(|(&f, &t)| f && !t)
-        .collect();
+    // `a` and (`keep` or not) `b`, as a frame-sized mask.
+    let both = |a: &[bool], b: &[bool], keep: bool| {
+        let m = a.iter().zip(b).map(|(&x, &y)| x && y == keep).collect();
+        Image::from_vec(w, h, m).expect("frame-sized")
+    };
+    let front = both(&front, &kept, true);
+    let thick = open(&front, cfg.min_thickness_px);
     // The opening keeps a subset of the front, so the three dilated masks together cover what
     // the two of front and behind did.
     let movers = dilate(&thick, cfg.dilate_px);
-    let mut edges = dilate(&image(thin), cfg.dilate_px);
-    let mut behind = dilate(&image(and(&back, &kept)), cfg.dilate_px);
+    let mut edges = dilate(
+        &both(front.as_slice(), thick.as_slice(), false),
+        cfg.dilate_px,
+    );
+    let mut behind = dilate(&both(&back, &kept, true), cfg.dilate_px);
     // A pixel several regions reach is left out of the map's use either way; it counts as
     // the first of movers, edges, behind, which keeps the masks disjoint.
     for ((b, e), &m) in behind
@@ -303,7 +303,8 @@ fn drop_small(mask: &[bool], (w, h): (u32, u32), min_fraction: f32) -> Vec<bool>
 
 /// Dilates `mask` by `radius` pixels (a square structuring element, separable).
 pub fn dilate(mask: &Mask, radius: u32) -> Mask {
-    if radius == 0 {
+    // An empty mask (the usual edges and behind masks) stays empty: skip the passes.
+    if radius == 0 || !mask.as_slice().contains(&true) {
         return mask.clone();
     }
     let (w, h) = mask.size();
@@ -329,7 +330,8 @@ pub fn dilate(mask: &Mask, radius: u32) -> Mask {
 /// Morphological opening with a square of side 2·`radius` + 1: erosion (the dilation of the
 /// complement, complemented) then dilation; what is thinner than the square goes.
 fn open(mask: &Mask, radius: u32) -> Mask {
-    if radius == 0 {
+    // Most frames have no front region at all: nothing to open.
+    if radius == 0 || !mask.as_slice().contains(&true) {
         return mask.clone();
     }
     let complement = |m: &Mask| {
@@ -507,10 +509,7 @@ mod tests {
     fn a_ghost_in_the_map_is_behind_not_a_mover() {
         // The map holds the "person" at 1.5 m; the frame sees the 3 m wall where they stood.
         let wall = || Image::new(40, 30, 3.0f32);
-        let cfg = GeometricConfig {
-            dilate_px: 2,
-            ..GeometricConfig::default()
-        };
+        let cfg = narrow_margin();
         let m = against_the_ghost(wall(), &cfg);
         assert!(m.movers.as_slice().iter().all(|v| !v), "no mover");
         assert!(*m.behind.get(15, 14) && *m.behind.get(8, 14));
