@@ -6,7 +6,10 @@
 //! margin, since edges of people are where depth and colour are worst. These are the
 //! [`GeometricMasks::movers`], except what lies in bands thinner than
 //! [`GeometricConfig::min_thickness_px`] allows: [`GeometricMasks::edges`], where a map or pose
-//! a little off disagrees along the map's depth edges (people and items are blobs).
+//! a little off disagrees along the map's depth edges (people and items are blobs). Large
+//! movers extend a bounded distance over their own surface where it agrees with the map: a
+//! slow mover still overlaps its own Gaussians, mapped before it was found
+//! ([`GeometricConfig::surface_px`]).
 //!
 //! Pixels whose depth lies clearly *behind* the background are grown the same way into
 //! [`GeometricMasks::behind`]: there the frame sees through something the map holds (a person
@@ -49,6 +52,16 @@ pub struct GeometricConfig {
     /// little off disagrees along its depth edges in such bands, while people and items are
     /// blobs. 0 calls every shape a mover.
     pub min_thickness_px: u32,
+    /// Movers extend up to this many pixels (at the processing resolution) further over their
+    /// own depth-continuous observed surface, where that surface agrees with the map: a mover
+    /// that moves slowly still overlaps its own Gaussians, mapped before it was found, and
+    /// that part of it agrees with the map. Left in tracking and mapping, it pulls the camera
+    /// and the ghost along with the mover. 0 keeps the movers to where they disagree.
+    pub surface_px: u32,
+    /// Only movers covering at least this fraction of the frame extend so. Where the map is a
+    /// little off after fast motion, the bands that survive the opening are smaller, and
+    /// extended they would take whole desks and chairs.
+    pub surface_min_fraction: f32,
     /// The final mask is dilated by this many pixels (at the processing resolution).
     pub dilate_px: u32,
 }
@@ -68,6 +81,10 @@ impl Default for GeometricConfig {
             // fr1_rpy head240's person-free frames: 1.30 % called movers at 0, 0.43 % at 2
             // (docs/tuning.md).
             min_thickness_px: 2,
+            // Synthetic `crowd`'s box, 1.6 px a frame: 75 % of it masked at 0, 93 % at 48;
+            // fr1_rpy's map errors stay below 2 % of the frame (docs/tuning.md).
+            surface_px: 48,
+            surface_min_fraction: 0.02,
             dilate_px: 6,
         }
     }
@@ -156,7 +173,7 @@ pub fn geometric_check(
     let thick = open(&front, cfg.min_thickness_px);
     // The opening keeps a subset of the front, so the three dilated masks together cover what
     // the two of front and behind did.
-    let movers = dilate(&thick, cfg.dilate_px);
+    let movers = dilate(&extend_over_surface(&thick, observed, cfg), cfg.dilate_px);
     let mut edges = dilate(
         &both(front.as_slice(), thick.as_slice(), false),
         cfg.dilate_px,
@@ -245,15 +262,53 @@ fn grow(
             continue;
         }
         for j in neighbours4(i, wu, hu) {
-            let dj = depth[j];
-            if !out[j] && growable[j] && dj > 0.0 && (dj - di).abs() <= cfg.grow_ratio * di.min(dj)
-            {
+            if !out[j] && growable[j] && continuous(di, depth[j], cfg) {
                 out[j] = true;
                 stack.push(j);
             }
         }
     }
     out
+}
+
+/// Whether a neighbour's observed depth `dj` continues the surface at depth `di`
+/// ([`GeometricConfig::grow_ratio`]).
+fn continuous(di: f32, dj: f32, cfg: &GeometricConfig) -> bool {
+    dj > 0.0 && (dj - di).abs() <= cfg.grow_ratio * di.min(dj)
+}
+
+/// `movers` whose regions cover [`GeometricConfig::surface_min_fraction`] grown by up to
+/// [`GeometricConfig::surface_px`] 4-neighbour steps over their depth-continuous observed
+/// surface (the same continuity as [`grow`]), whatever the map holds there.
+fn extend_over_surface(movers: &Mask, depth: &[f32], cfg: &GeometricConfig) -> Mask {
+    if cfg.surface_px == 0 || !movers.as_slice().contains(&true) {
+        return movers.clone();
+    }
+    let (w, h) = movers.size();
+    let (wu, hu) = (w as usize, h as usize);
+    let large = drop_small(movers.as_slice(), (w, h), cfg.surface_min_fraction);
+    let mut out = movers.as_slice().to_vec();
+    let mut layer: Vec<usize> = (0..wu * hu).filter(|&i| large[i]).collect();
+    for _ in 0..cfg.surface_px {
+        let mut next = Vec::new();
+        for &i in &layer {
+            let di = depth[i];
+            if !(di > 0.0) {
+                continue;
+            }
+            for j in neighbours4(i, wu, hu) {
+                if !out[j] && continuous(di, depth[j], cfg) {
+                    out[j] = true;
+                    next.push(j);
+                }
+            }
+        }
+        if next.is_empty() {
+            break;
+        }
+        layer = next;
+    }
+    Image::from_vec(w, h, out).expect("frame-sized")
 }
 
 /// The 4-neighbours of pixel `i` in a `w`×`h` image.
@@ -467,6 +522,49 @@ mod tests {
         assert!(m.behind.as_slice().iter().all(|v| !v));
         let m = m.movers;
         assert!(m.as_slice().iter().all(|v| !v));
+    }
+
+    /// The body of [`scene`] against a map that holds its left four columns (its own
+    /// Gaussians, mapped before it moved right): only its right six columns disagree.
+    fn against_its_ghost(cfg: &GeometricConfig) -> Mask {
+        let (frame, color, _, alpha) = scene();
+        let ghost = body_depth(10..14);
+        let bg = BackgroundView {
+            color: &color,
+            depth: &ghost,
+            alpha: &alpha,
+        };
+        geometric_check(&frame, &bg, cfg).unwrap().movers
+    }
+
+    #[test]
+    fn a_large_mover_extends_over_its_own_surface_where_the_map_holds_its_ghost() {
+        let count = |m: &Mask| m.as_slice().iter().filter(|v| **v).count();
+        let cfg = narrow_margin();
+        assert!(cfg.surface_px >= 4 && cfg.surface_min_fraction * 1200.0 < 72.0);
+        // The whole 10×12 body with its margin, and not the wall: the extension stays on the
+        // body's depth-continuous surface.
+        let m = against_its_ghost(&cfg);
+        assert_eq!(count(&m), 14 * 16);
+        assert!(*m.get(10, 14) && !*m.get(7, 14));
+        // Off, only the six disagreeing columns are movers.
+        let off = GeometricConfig {
+            surface_px: 0,
+            ..cfg
+        };
+        assert_eq!(count(&against_its_ghost(&off)), 10 * 16);
+        // Two steps reach two of the four ghost columns.
+        let two = GeometricConfig {
+            surface_px: 2,
+            ..cfg
+        };
+        assert_eq!(count(&against_its_ghost(&two)), 12 * 16);
+        // A mover smaller than the threshold (72 px of 1200) does not extend.
+        let small = GeometricConfig {
+            surface_min_fraction: 0.1,
+            ..cfg
+        };
+        assert_eq!(count(&against_its_ghost(&small)), 10 * 16);
     }
 
     #[test]

@@ -1,11 +1,12 @@
 //! How well the pipeline's own dynamic masks match the ground truth of synthetic sequences.
 //!
 //! ```text
-//! cargo run --release -p pgslam --example mask_iou -- [--frames 60] [--per-frame F.csv] [PRESET …]
+//! cargo run --release -p pgslam --example mask_iou -- [--frames 60] [--config F.toml] [--per-frame F.csv] [PRESET …]
 //! ```
 //! For each preset (default: walking_human, crowd, person_tracking, moving_box) a 320×240
 //! sequence (seed 7) is written to a temporary folder and run at full resolution with the
-//! default configuration. Per frame, the pipeline's mask is compared with the ground-truth
+//! default configuration, or with `--config`'s (TOML over the defaults, as `pgslam run
+//! --config`; its `resolution` is overridden). Per frame, the pipeline's mask is compared with the ground-truth
 //! instance masks: IoU against all movers, and per class the fraction of that class's pixels
 //! the mask covers (recall), and the IoU of the tracked person instances against the persons.
 //! Frame 0 is left out (there is no background to compare with yet). `--per-frame` writes every
@@ -25,9 +26,14 @@ use synthetic::{ScenePreset, SynthConfig, write_sequence};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let (mut frames, mut presets, mut csv) = (60usize, Vec::new(), None);
+    let mut config = PipelineConfig::default();
     while let Some(a) = args.next() {
         match a.as_str() {
             "--frames" => frames = args.next().ok_or("--frames needs a value")?.parse()?,
+            "--config" => {
+                let path = PathBuf::from(args.next().ok_or("--config needs a file")?);
+                config = PipelineConfig::from_toml_file(&path)?;
+            }
             "--per-frame" => {
                 let path = PathBuf::from(args.next().ok_or("--per-frame needs a file")?);
                 let mut f =
@@ -53,7 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let opt = |v: Option<f64>| v.map_or("–".into(), |r| format!("{r:.3}"));
     for name in &presets {
         let preset: ScenePreset = name.parse()?;
-        let rows = measure(preset, frames)?;
+        let rows = measure(preset, frames, config)?;
         if let Some(f) = &mut csv {
             let cell = |v: Option<f64>| v.map_or(String::new(), |r| format!("{r:.4}"));
             for r in &rows {
@@ -106,6 +112,7 @@ struct FrameRow {
 fn measure(
     preset: ScenePreset,
     frames: usize,
+    config: PipelineConfig,
 ) -> Result<Vec<FrameRow>, Box<dyn std::error::Error>> {
     let dir: PathBuf =
         std::env::temp_dir().join(format!("pgslam-mask-iou-{preset:?}-{}", std::process::id()));
@@ -121,7 +128,7 @@ fn measure(
     let truth = PrecomputedMasks::open(&dir.join("masks"))?;
     let mut p = Pipeline::new(PipelineConfig {
         resolution: Resolution::Full,
-        ..PipelineConfig::default()
+        ..config
     })?;
     let mut rows = Vec::new();
     for i in 0..seq.len() {

@@ -20,6 +20,7 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("perception.instances.min_iou", 0.0, 1.0),
     ("perception.geometric_check.min_model_alpha", 0.0, 1.0),
     ("perception.geometric_check.min_area_fraction", 0.0, 1.0),
+    ("perception.geometric_check.surface_min_fraction", 0.0, 1.0),
     // Each level halves the image; beyond 6 a 640×480 frame is a few pixels.
     ("tracking.pyramid_levels", 1.0, 6.0),
     ("tracking.min_model_alpha", 0.0, 1.0),

@@ -16,9 +16,7 @@ mod common;
 /// A synthetic `moving_box` sequence (seed 7, 640×480, processed at half resolution as by
 /// default) of `frames` frames, opened.
 fn moving_box(frames: usize, name: &str) -> (PathBuf, Sequence) {
-    let name = format!("pgslam-{name}");
-    synthetic::temporary_sequence(synthetic::ScenePreset::MovingBox, frames, (640, 480), &name)
-        .unwrap()
+    common::synthetic_sequence(synthetic::ScenePreset::MovingBox, frames, (640, 480), name)
 }
 
 fn items_on() -> PipelineConfig {

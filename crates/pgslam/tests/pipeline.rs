@@ -13,7 +13,7 @@ use splat_core::Pose;
 use synthetic::DemoRoom;
 
 mod common;
-use common::walking_human;
+use common::{synthetic_sequence, walking_human};
 
 /// The defaults without the person detector: the synthetic scenes test the pipeline's own
 /// logic and the network-free masks, with no ONNX Runtime needed; the detector runs in the
@@ -402,6 +402,21 @@ fn masked_tracking_beats_unmasked_tracking_with_a_person_walking_by() {
         without > 5.0 * with,
         "unmasked {without} m vs masked {with} m"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The synthetic `crowd` (two people and a box, seed 7, 640×480 at half resolution, 150
+/// frames), defaults without the detector: the box moves about 1.6 px a frame, so for tens of
+/// frames most of it still overlaps its own Gaussians, mapped at the first frame. Only with
+/// the movers extended over their own surface is enough of it kept out of tracking.
+/// Measured (2026-12-21): 1.95 cm; 3.98 cm with `surface_px = 0` (seeds 3 and 11: 1.59 and
+/// 1.57 cm, `pgslam run`).
+#[test]
+fn the_synthetic_crowd_is_tracked_to_2_cm_with_its_slow_box_masked_whole() {
+    let (dir, seq) = synthetic_sequence(synthetic::ScenePreset::Crowd, 150, (640, 480), "crowd");
+    let a = ate_of(&seq, no_network(), 150);
+    eprintln!("synthetic crowd, 150 frames: ATE {:.2} cm", 100.0 * a);
+    assert!(a < 0.02, "crowd ATE {a} m");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
