@@ -480,8 +480,9 @@ fn bonn_first_120(cfg: PipelineConfig) -> (f64, std::collections::BTreeSet<u32>)
 }
 
 /// The first 120 frames of the real Bonn `crowd` slice with the default masks (person
-/// detectors MoveNet and CenterNet, geometric check, ghost removal). Measured (2026-12-21): ATE
-/// 4.59 cm, 4.70 cm with MoveNet alone; earlier builds measured 11.6 cm with the geometric
+/// detectors MoveNet and CenterNet, geometric check, ghost removal). Measured (2026-12-21, with
+/// the movers extended over their surface): ATE 4.63 cm, 4.63 cm with MoveNet alone (4.59 and
+/// 4.70 cm before that); earlier builds measured 11.6 cm with the geometric
 /// masks alone and 197.7 cm without masks (33 tracking failures).
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
