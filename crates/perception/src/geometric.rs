@@ -53,9 +53,9 @@ pub struct GeometricConfig {
     /// blobs. 0 calls every shape a mover.
     pub min_thickness_px: u32,
     /// Movers extend up to this many pixels (at the processing resolution) further over their
-    /// own depth-continuous observed surface, where that surface agrees with the map: a mover
-    /// that moves slowly still overlaps its own Gaussians, mapped before it was found, and
-    /// that part of it agrees with the map. Left in tracking and mapping, it pulls the camera
+    /// own depth-continuous observed surface, whatever the map holds there: a mover that moves
+    /// slowly still overlaps its own Gaussians, mapped before it was found, and that part of it
+    /// agrees with the map. Left in tracking and mapping, it pulls the camera
     /// and the ghost along with the mover. 0 keeps the movers to where they disagree.
     pub surface_px: u32,
     /// Only movers covering at least this fraction of the frame extend so. Where the map is a
@@ -81,7 +81,7 @@ impl Default for GeometricConfig {
             // fr1_rpy head240's person-free frames: 1.30 % called movers at 0, 0.43 % at 2
             // (docs/tuning.md).
             min_thickness_px: 2,
-            // Synthetic `crowd`'s box, 1.6 px a frame: 75 % of it masked at 0, 93 % at 48;
+            // Synthetic `crowd`'s box, 1.6 px a frame: 75 % of it masked at 0, 94 % at 48;
             // fr1_rpy's map errors stay below 2 % of the frame (docs/tuning.md).
             surface_px: 48,
             surface_min_fraction: 0.02,
@@ -172,7 +172,7 @@ pub fn geometric_check(
     let front = both(&front, &kept, true);
     let thick = open(&front, cfg.min_thickness_px);
     // The opening keeps a subset of the front, so the three dilated masks together cover what
-    // the two of front and behind did.
+    // the two of front and behind did, and what the movers' extension adds.
     let movers = dilate(&extend_over_surface(&thick, observed, cfg), cfg.dilate_px);
     let mut edges = dilate(
         &both(front.as_slice(), thick.as_slice(), false),

@@ -6,9 +6,10 @@
 //! For each preset (default: walking_human, crowd, person_tracking, moving_box) a 320×240
 //! sequence (seed 7) is written to a temporary folder and run at full resolution with the
 //! default configuration, or with `--config`'s (TOML over the defaults, as `pgslam run
-//! --config`; its `resolution` is overridden). Per frame, the pipeline's mask is compared with the ground-truth
-//! instance masks: IoU against all movers, and per class the fraction of that class's pixels
-//! the mask covers (recall), and the IoU of the tracked person instances against the persons.
+//! --config`; its `resolution` is overridden). Per frame, the pipeline's mask is compared with
+//! the ground-truth instance masks: IoU against all movers, and per class the fraction of that
+//! class's pixels the mask covers (recall), and the IoU of the tracked person instances against
+//! the persons.
 //! Frame 0 is left out (there is no background to compare with yet). `--per-frame` writes every
 //! frame's figures as CSV (`preset,frame,timestamp,iou,person_recall,item_recall,
 //! person_instance_iou,masked`; empty where a class is absent).
