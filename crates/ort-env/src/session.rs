@@ -43,6 +43,12 @@ pub fn environment(runtime: &Path) -> Result<Environment, Error> {
 /// Loads `model` and checks that its inputs are exactly `inputs` (in order) and that it has
 /// every output in `outputs`.
 ///
+/// The session's worker threads sleep when a run has no work for them rather than spin (ONNX
+/// Runtime's default). pgslam runs its networks between rayon stages on the same cores, and
+/// spinning workers took those cores from the stages after them: on the Bonn `crowd` slice
+/// (2 cores) tracking took 86 ms a frame against 58 with the workers asleep, and the whole
+/// pipeline ran at 3.5 fps against 4.5, with identical results (`docs/tuning.md`).
+///
 /// # Errors
 /// A missing or invalid model, a runtime error, or a model off the contract — naming the file.
 pub fn load_session(
@@ -56,6 +62,7 @@ pub fn load_session(
     }
     let env = environment(runtime)?;
     let session = Session::builder(&env)
+        .and_then(|b| b.with_intra_op_spinning(false).map_err(Into::into))
         .and_then(|mut b| b.commit_from_file(model))
         .map_err(|e| Error::new(model, e))?;
     let names = |o: &[ort::value::Outlet]| -> Vec<String> {
