@@ -47,7 +47,7 @@ pub fn environment(runtime: &Path) -> Result<Environment, Error> {
 /// Runtime's default). pgslam runs its networks between rayon stages on the same cores, and
 /// spinning workers took those cores from the stages after them: on the Bonn `crowd` slice
 /// (2 cores) tracking took 86 ms a frame against 58 with the workers asleep, and the whole
-/// pipeline ran at 3.5 fps against 4.5, with identical results (`docs/tuning.md`).
+/// pipeline ran at 3.5 fps against 4.6, with identical results (`docs/tuning.md`).
 ///
 /// # Errors
 /// A missing or invalid model, a runtime error, or a model off the contract — naming the file.
