@@ -21,6 +21,8 @@
 //! It needs a correct background where it looks: what the map has never seen (rendered alpha
 //! low) is never marked, so new static surface is mapped, not masked.
 
+use std::borrow::Cow;
+
 use splat_core::{DepthImage, Frame, Image, Mask, RgbImage};
 
 use crate::{Error, Result};
@@ -280,9 +282,13 @@ fn continuous(di: f32, dj: f32, cfg: &GeometricConfig) -> bool {
 /// `movers` whose regions cover [`GeometricConfig::surface_min_fraction`] grown by up to
 /// [`GeometricConfig::surface_px`] 4-neighbour steps over their depth-continuous observed
 /// surface (the same continuity as [`grow`]), whatever the map holds there.
-fn extend_over_surface(movers: &Mask, depth: &[f32], cfg: &GeometricConfig) -> Mask {
+fn extend_over_surface<'a>(
+    movers: &'a Mask,
+    depth: &[f32],
+    cfg: &GeometricConfig,
+) -> Cow<'a, Mask> {
     if cfg.surface_px == 0 || !movers.as_slice().contains(&true) {
-        return movers.clone();
+        return Cow::Borrowed(movers);
     }
     let (w, h) = movers.size();
     let (wu, hu) = (w as usize, h as usize);
@@ -308,7 +314,7 @@ fn extend_over_surface(movers: &Mask, depth: &[f32], cfg: &GeometricConfig) -> M
         }
         layer = next;
     }
-    Image::from_vec(w, h, out).expect("frame-sized")
+    Cow::Owned(Image::from_vec(w, h, out).expect("frame-sized"))
 }
 
 /// The 4-neighbours of pixel `i` in a `w`×`h` image.
