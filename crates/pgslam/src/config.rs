@@ -153,7 +153,19 @@ impl PipelineConfig {
             reason,
         };
         let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
-        let cfg: Self = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        // Parsed as it stands first, for errors that give their line and column (unknown keys,
+        // wrong types).
+        let _: Self = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        // Then laid over the pipeline's defaults key by key: deserialised alone, a section the
+        // file names would start from the defaults of the section's own type, which are not
+        // always the pipeline's (`[perception.persons]` would switch BlazePose's landmarks on,
+        // `[mapping.rates]` would change the rates it does not name).
+        let file: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let mut merged = toml::Table::try_from(Self::default()).expect("the defaults serialise");
+        overlay(&mut merged, file);
+        let cfg: Self = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.to_string()))?;
         crate::config_check::check(&cfg).map_err(bad)?;
         Ok(cfg)
     }
@@ -169,5 +181,93 @@ impl PipelineConfig {
     /// The resolved configuration as TOML (written next to the results).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("the config serialises")
+    }
+}
+
+/// `over`'s keys set in `base`, tables merged key by key, every other value replaced.
+fn overlay(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(value)) => overlay(inner, value),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every leaf of `t` as its path of keys and value.
+    fn leaves(t: &toml::Table, path: &mut Vec<String>, out: &mut Vec<(Vec<String>, toml::Value)>) {
+        for (k, v) in t {
+            path.push(k.clone());
+            match v {
+                toml::Value::Table(inner) => leaves(inner, path, out),
+                _ => out.push((path.clone(), v.clone())),
+            }
+            path.pop();
+        }
+    }
+
+    /// A file holding one key, at `path`, with `value`.
+    fn one_key_file(path: &[String], value: toml::Value) -> String {
+        let mut v = value;
+        for k in path.iter().rev() {
+            let mut t = toml::Table::new();
+            t.insert(k.clone(), v);
+            v = toml::Value::Table(t);
+        }
+        toml::to_string(&v).unwrap()
+    }
+
+    #[test]
+    fn a_file_setting_one_key_leaves_every_other_at_the_pipelines_default() {
+        // A section in a file must not reset its other keys to the defaults of the section's
+        // own type where the pipeline's differ (e.g. `[perception.persons] landmarks`).
+        let default = PipelineConfig::default();
+        let table = toml::Table::try_from(default).unwrap();
+        let mut all = Vec::new();
+        leaves(&table, &mut Vec::new(), &mut all);
+        assert!(all.len() > 100, "{} keys", all.len());
+        let dir = std::env::temp_dir().join(format!("pgslam-onekey-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("one.toml");
+        let mut changed = Vec::new();
+        for (path, value) in all {
+            std::fs::write(&file, one_key_file(&path, value)).unwrap();
+            let got = PipelineConfig::from_toml_file(&file).unwrap();
+            if got != default {
+                changed.push(path.join("."));
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            changed.is_empty(),
+            "setting these to their defaults changed others: {changed:?}"
+        );
+    }
+
+    #[test]
+    fn a_sections_named_key_is_set_and_its_others_keep_the_pipelines_defaults() {
+        let dir = std::env::temp_dir().join(format!("pgslam-section-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("persons.toml");
+        std::fs::write(&file, "[perception.persons]\ncenternet_min_score = 0.5\n").unwrap();
+        let got = PipelineConfig::from_toml_file(&file).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let want = PipelineConfig::default();
+        assert_eq!(got.perception.persons.centernet_min_score, 0.5);
+        assert!(
+            !got.perception.persons.landmarks,
+            "the pipeline's default, not the section's"
+        );
+        assert_eq!(
+            got.perception.persons.min_score,
+            want.perception.persons.min_score
+        );
+        assert_eq!(got.tracking, want.tracking);
     }
 }
