@@ -18,6 +18,7 @@ Steps (README.md explains why each is needed):
 4. Keep constants that are exactly float16 (the package stores its weights so) as float16
    behind a Cast, which halves the file and changes no value.
 5. Compare ONNX Runtime with TensorFlow on seeded inputs; fail beyond the tolerance.
+CenterNet's input size is then freed by free_input_size.py (README.md, step 5).
 """
 
 import argparse

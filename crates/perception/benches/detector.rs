@@ -46,8 +46,12 @@ fn detector(c: &mut Criterion) {
         &runtime,
     )
     .expect("MoveNet");
-    let centernet =
-        CenterNet::load(&models.join("human-models/centernet.onnx"), &runtime).expect("CenterNet");
+    let centernet = CenterNet::load(
+        &models.join("human-models/centernet.onnx"),
+        &runtime,
+        PersonConfig::default().centernet_long_side,
+    )
+    .expect("CenterNet");
     let selfie =
         PersonSegmenter::load(&models.join("mediapipe/selfie_segmentation.onnx"), &runtime)
             .expect("selfie segmentation");

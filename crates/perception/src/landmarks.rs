@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use crate::crop::Crop;
-use crate::network::{INPUT, Network};
+use crate::network::{INPUT, Network, SQUARE_INPUT};
 use crate::{BBox, Result};
 use splat_core::RgbImage;
 
@@ -103,6 +103,7 @@ impl PoseLandmarker {
             net: Network::load(
                 model,
                 runtime,
+                &SQUARE_INPUT,
                 &["landmarks", "presence", "world_landmarks"],
             )?,
         })

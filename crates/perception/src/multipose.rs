@@ -91,7 +91,12 @@ impl MultiPose {
     /// A missing or off-contract model, or a runtime that does not load.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
         Ok(Self {
-            net: Network::load(model, runtime, &["poses"])?,
+            net: Network::load(
+                model,
+                runtime,
+                &[1, INPUT_HEIGHT as i64, INPUT_WIDTH as i64, 3],
+                &["poses"],
+            )?,
         })
     }
 

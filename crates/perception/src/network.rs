@@ -1,18 +1,21 @@
 //! One loaded network with the contract pgslam's converted models share: a single NHWC input
-//! `image` (MediaPipe: [1, 256, 256, 3] float RGB in [0, 1]; MoveNet: int32 RGB 0–255) and
-//! named float outputs of fixed shapes (`models/*/README.md`).
+//! `image` (MediaPipe: [1, 256, 256, 3] float RGB in [0, 1]; MoveNet: int32 RGB 0–255;
+//! CenterNet: float RGB 0–255 of a free size) and named float outputs of fixed shapes
+//! (`models/*/README.md`).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use ndarray::Array4;
 use ort_env::ort::session::Session;
-use ort_env::ort::value::{PrimitiveTensorElementType, Tensor};
+use ort_env::ort::value::{PrimitiveTensorElementType, Tensor, ValueType};
 
 use crate::{Error, Result};
 
-/// Input side of both models.
+/// Input side of both MediaPipe models (selfie segmentation, BlazePose landmarks).
 pub(crate) const INPUT: usize = 256;
+/// Their input's dimensions.
+pub(crate) const SQUARE_INPUT: [i64; 4] = [1, INPUT as i64, INPUT as i64, 3];
 
 pub(crate) struct Network {
     path: PathBuf,
@@ -27,9 +30,20 @@ fn contract(path: &Path, reason: impl std::fmt::Display) -> Error {
 }
 
 impl Network {
-    /// Loads `model` on the ONNX Runtime at `runtime`, checking its tensor names.
-    pub fn load(model: &Path, runtime: &Path, outputs: &[&str]) -> Result<Self> {
+    /// Loads `model` on the ONNX Runtime at `runtime`, checking its tensor names and that its
+    /// input has the dimensions `input` (-1: a free one).
+    pub fn load(model: &Path, runtime: &Path, input: &[i64], outputs: &[&str]) -> Result<Self> {
         let session = ort_env::load_session(model, runtime, &["image"], outputs)?;
+        let have: Option<Vec<i64>> = match session.inputs()[0].dtype() {
+            ValueType::Tensor { shape, .. } => Some(shape.iter().copied().collect()),
+            _ => None,
+        };
+        if have.as_deref() != Some(input) {
+            return Err(contract(
+                model,
+                format!("input \"image\" has dimensions {have:?}, expected {input:?} (-1: free)"),
+            ));
+        }
         Ok(Self {
             path: model.to_path_buf(),
             session: Mutex::new(session),

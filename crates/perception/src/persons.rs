@@ -55,6 +55,11 @@ pub struct PersonConfig {
     pub centernet_min_score: f32,
     /// A CenterNet box overlapping an accepted MoveNet box by at least this IoU is that person.
     pub centernet_overlap: f32,
+    /// CenterNet's input: the frame's longer side scaled to this many pixels (a multiple of
+    /// [`centernet::STRIDE`]). Its time grows with the input's area. 320 is the long side of
+    /// `pgslam`'s half-resolution frames: on the Bonn slice it finds the people 512 finds
+    /// (and two more) in 11 ms instead of 26 (docs/tuning.md).
+    pub centernet_long_side: u32,
     /// How a box becomes a mask.
     pub masks: BoxMaskConfig,
 }
@@ -73,6 +78,7 @@ impl Default for PersonConfig {
             centernet: true,
             centernet_min_score: 0.4,
             centernet_overlap: 0.3,
+            centernet_long_side: 320,
             masks: BoxMaskConfig::default(),
         }
     }
@@ -148,7 +154,11 @@ impl PersonDetector {
         Ok(Self {
             detector: MultiPose::load(&models_dir.join(MULTIPOSE), runtime)?,
             coco: if config.centernet {
-                Some(CenterNet::load(&models_dir.join(CENTERNET), runtime)?)
+                Some(CenterNet::load(
+                    &models_dir.join(CENTERNET),
+                    runtime,
+                    config.centernet_long_side,
+                )?)
             } else {
                 None
             },

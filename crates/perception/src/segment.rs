@@ -8,7 +8,7 @@ use splat_core::{Image, RgbImage};
 
 use crate::Result;
 use crate::crop::Crop;
-use crate::network::{INPUT, Network};
+use crate::network::{INPUT, Network, SQUARE_INPUT};
 
 /// The selfie segmentation network.
 pub struct PersonSegmenter {
@@ -23,7 +23,7 @@ impl PersonSegmenter {
     /// A missing or off-contract model, or a runtime that does not load.
     pub fn load(model: &Path, runtime: &Path) -> Result<Self> {
         Ok(Self {
-            net: Network::load(model, runtime, &["person"])?,
+            net: Network::load(model, runtime, &SQUARE_INPUT, &["person"])?,
         })
     }
 

@@ -11,6 +11,7 @@ mod common;
 
 use common::synthetic;
 use datasets::{OpenOptions, Sequence};
+use perception::centernet::{self, CenterNet, box_iou};
 use perception::landmarks::crop_for_landmarks;
 use perception::{PersonConfig, PersonDetector, PrecomputedMasks, iou, union};
 use synthetic::ScenePreset;
@@ -183,6 +184,61 @@ fn centernet_adds_the_people_movenet_misses_on_the_bonn_crowd_slice() {
         people[1] >= people[0] + n / 4,
         "CenterNet adds people: {people:?}"
     );
+}
+
+/// CenterNet's input size is free (`models/human-models/free_input_size.py`). At the default
+/// long side it finds the people it finds at 512 on the pipeline's half-resolution frames,
+/// where it finds them; a side off the backbone's stride is refused.
+#[test]
+#[ignore = "needs ONNX Runtime (ORT_DYLIB_PATH or cargo xtask setup) and PGSLAM_DATA"]
+fn centernet_finds_the_same_people_at_its_smaller_default_input() {
+    let seq = real("bonn/rgbd_bonn_crowd_200-449");
+    let (model, runtime) = (
+        perception::models_dir().join(perception::CENTERNET),
+        ort_env::runtime_from_env().unwrap(),
+    );
+    let e = CenterNet::load(&model, &runtime, 300)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("300") && e.contains("multiple of 32"), "{e}");
+    let cfg = PersonConfig::default();
+    let small = CenterNet::load(&model, &runtime, cfg.centernet_long_side).unwrap();
+    let large = CenterNet::load(&model, &runtime, 512).unwrap();
+    let people = |net: &CenterNet, f: &splat_core::Frame| -> Vec<[f32; 4]> {
+        let found = net.detect(&f.rgb).unwrap();
+        found
+            .into_iter()
+            .filter(|b| b.class == centernet::PERSON && b.score >= cfg.centernet_min_score)
+            .map(|b| b.bbox)
+            .collect()
+    };
+    let (mut at_large, mut at_small, mut matched, mut overlap) = (0, 0, 0, 0.0);
+    for i in (60..seq.len()).step_by(10) {
+        let f = seq.frame(i).unwrap().downscaled(2);
+        let (l, s) = (people(&large, &f), people(&small, &f));
+        for b in &l {
+            let best = s.iter().map(|c| box_iou(*b, *c)).fold(0.0f32, f32::max);
+            if best >= 0.5 {
+                matched += 1;
+                overlap += best;
+            }
+        }
+        (at_large, at_small) = (at_large + l.len(), at_small + s.len());
+    }
+    eprintln!(
+        "bonn crowd: CenterNet at 512 {at_large} people, at {} {at_small}; {matched} matched, \
+         mean IoU {:.3}",
+        cfg.centernet_long_side,
+        overlap / matched.max(1) as f32
+    );
+    assert!(at_large >= 20, "{at_large} people at 512");
+    assert!(matched * 10 >= at_large * 9, "{matched} of {at_large}");
+    assert!(
+        at_small * 10 <= at_large * 11,
+        "{at_small} against {at_large}"
+    );
+    assert!(overlap / matched as f32 >= 0.8);
 }
 
 #[test]

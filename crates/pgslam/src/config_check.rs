@@ -14,6 +14,8 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("perception.persons.low_score", 0.0, 1.0),
     ("perception.persons.centernet_min_score", 0.0, 1.0),
     ("perception.persons.centernet_overlap", 0.0, 1.0),
+    // One backbone stride at least (`CenterNet::load` checks it is a multiple of 32).
+    ("perception.persons.centernet_long_side", 32.0, 4096.0),
     ("perception.persons.min_area_fraction", 0.0, 1.0),
     ("perception.persons.masks.keypoint_score", 0.0, 1.0),
     ("perception.persons.masks.selfie_probability", 0.0, 1.0),
