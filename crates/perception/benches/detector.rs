@@ -55,8 +55,12 @@ fn detector(c: &mut Criterion) {
     let selfie =
         PersonSegmenter::load(&models.join("mediapipe/selfie_segmentation.onnx"), &runtime)
             .expect("selfie segmentation");
-    let persons =
-        PersonDetector::load(&models, &runtime, PersonConfig::default()).expect("detector");
+    // As `pgslam` runs it: without BlazePose's landmarks, which only the body model would use.
+    let as_pgslam = PersonConfig {
+        landmarks: false,
+        ..PersonConfig::default()
+    };
+    let persons = PersonDetector::load(&models, &runtime, as_pgslam).expect("detector");
     let mut group = c.benchmark_group("person_detector_bonn_320x240");
     group.sample_size(10);
     let mut per_frame = |name: &str, run: &dyn Fn(&Frame)| {
