@@ -423,8 +423,9 @@ fn the_synthetic_crowd_is_tracked_to_2_cm_with_its_slow_box_masked_whole() {
 /// fr1_rpy head240 with the defaults: the static sequence must not get worse than 3.1 cm, and
 /// on its frames without people (a man sits behind the monitor in frames 145–178 and 226–239,
 /// checked by eye; the detectors find him) the dynamic masks must cover under 1 % of the
-/// pixels. Measured (2026-12-21): 2.89 cm; 0.84 % dynamic (1.30 % before the thin bands along
-/// the map's edges were told from movers), 0.5 % of all pixels left out as such bands.
+/// pixels. Measured (2026-12-21): 2.86 cm (2.89 with CenterNet's input at 512 × 512); 0.84 %
+/// dynamic (1.30 % before the thin bands along the map's edges were told from movers), 0.5 %
+/// of all pixels left out as such bands.
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
 fn fr1_rpy_keeps_its_accuracy_and_its_person_free_frames_are_not_called_dynamic() {
@@ -481,8 +482,8 @@ fn bonn_first_120(cfg: PipelineConfig) -> (f64, std::collections::BTreeSet<u32>)
 
 /// The first 120 frames of the real Bonn `crowd` slice with the default masks (person
 /// detectors MoveNet and CenterNet, geometric check, ghost removal). Measured (2026-12-21, with
-/// the movers extended over their surface): ATE 4.63 cm, 4.63 cm with MoveNet alone (4.59 and
-/// 4.70 cm before that); earlier builds measured 11.6 cm with the geometric
+/// CenterNet's input at a long side of 320): ATE 4.53 cm (4.63 at 512 × 512), 4.63 cm with
+/// MoveNet alone; earlier builds measured 11.6 cm with the geometric
 /// masks alone and 197.7 cm without masks (33 tracking failures).
 #[test]
 #[ignore = "needs PGSLAM_DATA"]
