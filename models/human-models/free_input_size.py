@@ -15,6 +15,7 @@ inputs, and SHA256SUMS and provenance.json are updated.
 """
 
 import argparse
+import hashlib
 import json
 import os
 import pathlib
@@ -90,8 +91,6 @@ def difference(got, want):
 
 
 def sha256(path):
-    import hashlib
-
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 

@@ -212,6 +212,19 @@ mod tests {
         }
     }
 
+    /// `text` read as a config file, from a folder of its own.
+    fn load(text: &str) -> PipelineConfig {
+        static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("pgslam-cfg-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("config.toml");
+        std::fs::write(&file, text).unwrap();
+        let cfg = PipelineConfig::from_toml_file(&file).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        cfg
+    }
+
     /// A file holding one key, at `path`, with `value`.
     fn one_key_file(path: &[String], value: toml::Value) -> String {
         let mut v = value;
@@ -232,18 +245,11 @@ mod tests {
         let mut all = Vec::new();
         leaves(&table, &mut Vec::new(), &mut all);
         assert!(all.len() > 100, "{} keys", all.len());
-        let dir = std::env::temp_dir().join(format!("pgslam-onekey-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("one.toml");
-        let mut changed = Vec::new();
-        for (path, value) in all {
-            std::fs::write(&file, one_key_file(&path, value)).unwrap();
-            let got = PipelineConfig::from_toml_file(&file).unwrap();
-            if got != default {
-                changed.push(path.join("."));
-            }
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
+        let changed: Vec<String> = all
+            .into_iter()
+            .filter(|(path, value)| load(&one_key_file(path, value.clone())) != default)
+            .map(|(path, _)| path.join("."))
+            .collect();
         assert!(
             changed.is_empty(),
             "setting these to their defaults changed others: {changed:?}"
@@ -252,12 +258,7 @@ mod tests {
 
     #[test]
     fn a_sections_named_key_is_set_and_its_others_keep_the_pipelines_defaults() {
-        let dir = std::env::temp_dir().join(format!("pgslam-section-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("persons.toml");
-        std::fs::write(&file, "[perception.persons]\ncenternet_min_score = 0.5\n").unwrap();
-        let got = PipelineConfig::from_toml_file(&file).unwrap();
-        std::fs::remove_dir_all(&dir).unwrap();
+        let got = load("[perception.persons]\ncenternet_min_score = 0.5\n");
         let want = PipelineConfig::default();
         assert_eq!(got.perception.persons.centernet_min_score, 0.5);
         assert!(
