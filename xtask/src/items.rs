@@ -3,6 +3,8 @@
 //! (`objects.txt` of a synthetic sequence: `timestamp id tx ty tz qx qy qz qw`), after an
 //! alignment of the camera trajectories (`eval::item_error`): of their poses by default
 //! (`eval::pose_alignment`), or of their positions as the ATE (`--camera-alignment positions`).
+//! Beside it, the error relative to the camera (`eval::via_reference_camera`): the item as the
+//! run's camera saw it, placed with the reference camera, so the camera's error is left out.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,7 +12,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::Args;
 use datasets::Trajectory;
-use eval::{AlignmentMode, Association, AteOptions, ate, item_error, pose_alignment};
+use eval::{
+    AlignmentMode, Association, AteOptions, Similarity, ate, item_error, pose_alignment,
+    via_reference_camera,
+};
 
 /// Arguments of `cargo xtask items`.
 #[derive(Args)]
@@ -73,18 +78,26 @@ pub fn run(a: &ItemsArgs) -> anyhow::Result<()> {
             println!("item {id}: no reference item overlaps it in time");
             continue;
         };
+        let relative = via_reference_camera(&estimate, &camera_est, &camera_gt, &opts)
+            .and_then(|seen| item_error(&references[&rid], &seen, &Similarity::IDENTITY, &opts))
+            .with_context(|| format!("item {id} relative to the camera"))?;
         if a.json {
             println!(
                 "{}",
                 serde_json::json!({"item": id, "reference": rid, "pairs": e.pairs,
-                    "translation_rmse_m": e.translation_rmse_m, "rotation_rmse_deg": e.rotation_rmse_deg})
+                    "translation_rmse_m": e.translation_rmse_m, "rotation_rmse_deg": e.rotation_rmse_deg,
+                    "relative_pairs": relative.pairs,
+                    "relative_translation_rmse_m": relative.translation_rmse_m,
+                    "relative_rotation_rmse_deg": relative.rotation_rmse_deg})
             );
         } else {
             println!(
-                "item {id} ~ reference {rid}: {} poses, translation RMSE {:.2} cm, rotation RMSE {:.2}°",
+                "item {id} ~ reference {rid}: {} poses, translation RMSE {:.2} cm, rotation RMSE {:.2}°; relative to the camera {:.2} cm, {:.2}°",
                 e.pairs,
                 e.translation_rmse_m * 100.0,
-                e.rotation_rmse_deg
+                e.rotation_rmse_deg,
+                relative.translation_rmse_m * 100.0,
+                relative.rotation_rmse_deg
             );
         }
     }

@@ -122,6 +122,46 @@ pub fn item_error(
     })
 }
 
+/// The item estimate as the estimated camera saw it, placed with the reference camera:
+/// `ref_world_from_camera(t) · est_camera_from_world(t) · est_world_from_item(t)` at each
+/// item pose whose time pairs up with both camera trajectories.
+///
+/// Its [`item_error`] against the reference item with [`Similarity::IDENTITY`] is the item's
+/// own error, relative to the camera: the camera's error, which the world-frame error
+/// includes, is left out. Put beside the world-frame error, the two tell whether an item is
+/// wrong or only the camera it was seen from.
+///
+/// # Errors
+/// [`Error::Degenerate`] when no item pose pairs up with both camera trajectories.
+pub fn via_reference_camera(
+    item: &Trajectory,
+    camera: &Trajectory,
+    reference_camera: &Trajectory,
+    opts: &AteOptions,
+) -> Result<Trajectory> {
+    let seen: std::collections::HashMap<usize, usize> = crate::ate::pairs(camera, item, opts)
+        .into_iter()
+        .map(|(c, j)| (j, c))
+        .collect();
+    let mut out = Trajectory::default();
+    for (r, j) in crate::ate::pairs(reference_camera, item, opts) {
+        if let Some(&c) = seen.get(&j) {
+            let camera_from_item = camera.poses[c].inverse() * item.poses[j];
+            out.push(
+                item.timestamps[j],
+                reference_camera.poses[r] * camera_from_item,
+            );
+        }
+    }
+    if out.poses.is_empty() {
+        return Err(Error::Degenerate(format!(
+            "no item pose pairs up with both camera trajectories within {} s",
+            opts.max_difference_s
+        )));
+    }
+    Ok(out)
+}
+
 /// The rotation nearest `m` (Gram–Schmidt on its columns; `m` is a mean of rotations, close to
 /// one).
 fn orthonormalize(m: DMat3) -> DMat3 {
@@ -204,6 +244,64 @@ mod tests {
         let a = pose_alignment(&reference, &estimate, &opts()).unwrap();
         assert!(a.rotation.abs_diff_eq(world.rotation_matrix(), 1e-9));
         assert!((a.translation - world.translation).length() < 1e-9);
+    }
+
+    #[test]
+    fn an_item_seen_from_a_wrong_camera_is_right_relative_to_it() {
+        let reference_item = reference();
+        // The reference camera circles the item, 2 m away.
+        let mut reference_camera = Trajectory::default();
+        for i in 0..30 {
+            let s = i as f64 * 0.1;
+            let p = Pose::exp(Twist::from_array([
+                s.cos(),
+                0.1 * s,
+                s.sin(),
+                0.0,
+                0.2 * s,
+                0.0,
+            ]));
+            reference_camera.push(s, p);
+        }
+        // The estimate: another world, a camera off by a few centimetres and degrees each
+        // frame, and an item exactly where that camera saw it, in another item frame.
+        let world = Pose::exp(Twist::from_array([0.5, -1.0, 0.2, 0.1, -0.4, 0.3]));
+        let frame = Pose::exp(Twist::from_array([0.1, 0.05, -0.02, 0.0, 0.2, 0.1]));
+        let (mut camera, mut item) = (Trajectory::default(), Trajectory::default());
+        for (i, (t, c)) in reference_camera
+            .timestamps
+            .iter()
+            .zip(&reference_camera.poses)
+            .enumerate()
+        {
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let wrong = Pose::exp(Twist::from_array([
+                0.03 * sign,
+                0.02,
+                0.0,
+                0.0,
+                0.04 * sign,
+                0.0,
+            ]));
+            let c_est = world.inverse() * *c * wrong;
+            let camera_from_item = c.inverse() * reference_item.poses[i];
+            camera.push(*t, c_est);
+            item.push(*t, c_est * camera_from_item * frame);
+        }
+        let aligned = pose_alignment(&reference_camera, &camera, &opts()).unwrap();
+        let world_error = item_error(&reference_item, &item, &aligned, &opts()).unwrap();
+        assert!(world_error.translation_rmse_m > 0.02, "{world_error:?}");
+        let relative = via_reference_camera(&item, &camera, &reference_camera, &opts()).unwrap();
+        let e = item_error(&reference_item, &relative, &Similarity::IDENTITY, &opts()).unwrap();
+        assert_eq!(e.pairs, 30);
+        assert!(e.translation_rmse_m < 1e-9, "{e:?}");
+        assert!(e.rotation_rmse_deg < 1e-6, "{e:?}");
+        // No common time: an error, not an empty trajectory.
+        let late = Trajectory {
+            timestamps: vec![100.0],
+            poses: vec![Pose::IDENTITY],
+        };
+        assert!(via_reference_camera(&late, &camera, &reference_camera, &opts()).is_err());
     }
 
     #[test]

@@ -12,7 +12,8 @@
 //!   (`evaluate_ate.py`, which the dynamic-SLAM papers report).
 //! - **RPE**: statistics of relative-motion errors over pose pairs Δ apart ([`rpe`]).
 //! - **Item error**: a rigid item's `world_from_item` trajectory against its reference, after
-//!   the camera trajectory's alignment ([`item_error`]).
+//!   the camera trajectory's alignment ([`item_error`]); relative to the camera, through the
+//!   reference camera ([`via_reference_camera`]), it leaves the camera's error out.
 //! - **Image metrics**: [`psnr`] and [`ssim`] over all pixels or a mask.
 //!
 //! ```text
@@ -35,5 +36,5 @@ pub use ate::{Ate, AteOptions, ErrorStats, ate};
 pub use datasets::{Association, Trajectory, associate};
 pub use error::{Error, Result};
 pub use image_metrics::{psnr, ssim};
-pub use item::{ItemError, item_error, pose_alignment};
+pub use item::{ItemError, item_error, pose_alignment, via_reference_camera};
 pub use rpe::{Delta, RpeComponent, RpeOptions, rpe};
