@@ -78,26 +78,36 @@ pub fn run(a: &ItemsArgs) -> anyhow::Result<()> {
             println!("item {id}: no reference item overlaps it in time");
             continue;
         };
+        // An item whose poses do not pair up with both cameras still gets its world error;
+        // the reason stands where the relative one would.
         let relative = via_reference_camera(&estimate, &camera_est, &camera_gt, &opts)
-            .and_then(|seen| item_error(&references[&rid], &seen, &Similarity::IDENTITY, &opts))
-            .with_context(|| format!("item {id} relative to the camera"))?;
+            .and_then(|seen| item_error(&references[&rid], &seen, &Similarity::IDENTITY, &opts));
         if a.json {
+            let relative = match &relative {
+                Ok(r) => serde_json::json!({"pairs": r.pairs,
+                    "translation_rmse_m": r.translation_rmse_m, "rotation_rmse_deg": r.rotation_rmse_deg}),
+                Err(why) => serde_json::json!({"error": why.to_string()}),
+            };
             println!(
                 "{}",
                 serde_json::json!({"item": id, "reference": rid, "pairs": e.pairs,
                     "translation_rmse_m": e.translation_rmse_m, "rotation_rmse_deg": e.rotation_rmse_deg,
-                    "relative_pairs": relative.pairs,
-                    "relative_translation_rmse_m": relative.translation_rmse_m,
-                    "relative_rotation_rmse_deg": relative.rotation_rmse_deg})
+                    "relative_to_camera": relative})
             );
         } else {
+            let relative = match &relative {
+                Ok(r) => format!(
+                    "{:.2} cm, {:.2}°",
+                    r.translation_rmse_m * 100.0,
+                    r.rotation_rmse_deg
+                ),
+                Err(why) => format!("not measured ({why})"),
+            };
             println!(
-                "item {id} ~ reference {rid}: {} poses, translation RMSE {:.2} cm, rotation RMSE {:.2}°; relative to the camera {:.2} cm, {:.2}°",
+                "item {id} ~ reference {rid}: {} poses, translation RMSE {:.2} cm, rotation RMSE {:.2}°; relative to the camera {relative}",
                 e.pairs,
                 e.translation_rmse_m * 100.0,
                 e.rotation_rmse_deg,
-                relative.translation_rmse_m * 100.0,
-                relative.rotation_rmse_deg
             );
         }
     }
