@@ -185,6 +185,14 @@ mod tests {
         }
     }
 
+    /// A trajectory of one pose, at time `t_s`.
+    fn one_pose_at(t_s: f64) -> Trajectory {
+        Trajectory {
+            timestamps: vec![t_s],
+            poses: vec![Pose::IDENTITY],
+        }
+    }
+
     fn reference() -> Trajectory {
         let mut t = Trajectory::default();
         for i in 0..30 {
@@ -297,10 +305,7 @@ mod tests {
         assert!(e.translation_rmse_m < 1e-9, "{e:?}");
         assert!(e.rotation_rmse_deg < 1e-6, "{e:?}");
         // No common time: an error, not an empty trajectory.
-        let late = Trajectory {
-            timestamps: vec![100.0],
-            poses: vec![Pose::IDENTITY],
-        };
+        let late = one_pose_at(100.0);
         assert!(via_reference_camera(&late, &camera, &reference_camera, &opts()).is_err());
     }
 
@@ -325,10 +330,7 @@ mod tests {
         let e = item_error(&reference, &estimate, &Similarity::IDENTITY, &opts()).unwrap();
         assert!((e.translation_rmse_m - 0.01).abs() < 1e-3, "{e:?}");
         assert!(e.rotation_rmse_deg < 1e-6);
-        let one = Trajectory {
-            timestamps: vec![0.0],
-            poses: vec![Pose::IDENTITY],
-        };
+        let one = one_pose_at(0.0);
         assert!(item_error(&reference, &one, &Similarity::IDENTITY, &opts()).is_err());
     }
 }
