@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used)]
 
 use mapping_fg::{HumanConfig, Humans};
-use splat_core::{CpuRasterizer, Frame, Image, Intrinsics, Mask};
+use splat_core::{CpuRasterizer, Frame, Image, Intrinsics, Mask, Rasterizer};
 use synthetic::{Scene, ScenePreset};
 
 fn frame(scene: &Scene, k: &Intrinsics, t: f64) -> (Frame, Mask, splat_core::Pose, glam::DVec3) {
@@ -70,4 +70,61 @@ fn a_human_map_follows_a_walking_body() {
     assert!(rmse < 0.02, "pelvis RMSE {rmse:.3} m");
     assert_eq!(h.id, 5);
     assert_eq!(h.states.len(), 20);
+}
+
+/// The rendered alpha a human map puts outside its person's mask, summed over the frame, at
+/// the last of `frames` frames of the walker, fitted with `silhouette_weight`.
+fn alpha_outside_mask(silhouette_weight: f64, frames: usize) -> (f64, f64) {
+    let scene = Scene::preset(ScenePreset::WalkingHuman, 7);
+    let k = Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).unwrap();
+    let cfg = HumanConfig {
+        birth_in_view: false,
+        silhouette_weight,
+        ..HumanConfig::default()
+    };
+    let mut humans = Humans::default();
+    let mut raster = CpuRasterizer;
+    let mut last = None;
+    for i in 0..frames {
+        let t = 2.0 + i as f64 / 30.0;
+        let (f, mask, camera, root) = frame(&scene, &k, t);
+        humans
+            .update(&mut raster, &f, camera, &[(5, &mask)], &cfg)
+            .unwrap();
+        last = Some((mask, camera, root));
+    }
+    let (mask, camera, root) = last.unwrap();
+    let h = &humans.humans()[0];
+    let cloud = h.cloud_at_state(humans.body(), h.states.len() - 1).unwrap();
+    let out = raster
+        .render(
+            &cloud,
+            &splat_core::Camera::from_world_pose(k, camera),
+            &splat_core::RenderOptions::default(),
+        )
+        .unwrap();
+    let outside: f64 = out
+        .alpha
+        .as_slice()
+        .iter()
+        .zip(mask.as_slice())
+        .filter(|(_, m)| !**m)
+        .map(|(a, _)| f64::from(*a))
+        .sum();
+    let pelvis = (h.states.last().unwrap().pelvis - root).length();
+    (outside, pelvis)
+}
+
+#[test]
+fn the_silhouette_term_keeps_a_human_inside_its_mask() {
+    let (without, pelvis_without) = alpha_outside_mask(0.0, 10);
+    let (with, pelvis_with) = alpha_outside_mask(5.0, 10);
+    println!(
+        "alpha outside the mask: {without:.1} px without the term, {with:.1} px with it; \
+         pelvis error {:.1} / {:.1} mm",
+        1e3 * pelvis_without,
+        1e3 * pelvis_with
+    );
+    assert!(with < 0.5 * without, "{with:.1} against {without:.1}");
+    assert!(pelvis_with < 0.02, "pelvis {pelvis_with:.3} m");
 }

@@ -69,6 +69,12 @@ pub struct HumanConfig {
     pub lost_after: usize,
     /// At most this many humans are mapped at once.
     pub max_humans: usize,
+    /// Weight of the silhouette term beside L_P + L_D in eq. 4 and eq. 8: w · the mean of
+    /// (α − m)² over the person's window, α the human's rendered alpha and m its mask (0: off).
+    /// L_P and L_D see only the mask's pixels, so without it nothing stops the Gaussians from
+    /// spreading past the person, where stage 2 then compares the background with a rendered
+    /// person (docs/humans.md).
+    pub silhouette_weight: f64,
 }
 
 impl Default for HumanConfig {
@@ -104,6 +110,7 @@ impl Default for HumanConfig {
             mlp: MlpConfig::default(),
             lost_after: 10,
             max_humans: 6,
+            silhouette_weight: 5.0,
         }
     }
 }

@@ -6,7 +6,9 @@ use smpl::fit::{FitConfig, fit};
 use smpl::{BodyModel, BodyPose, FacetOptions, gaussians_on_facets};
 use splat_core::loss::appearance;
 use splat_core::optim::GaussianAdam;
-use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, Rasterizer, RenderOptions, Twist};
+use splat_core::{
+    Camera, Frame, GaussianCloud, Image, ImageGrads, Mask, Pose, Rasterizer, RenderOptions, Twist,
+};
 
 use super::HumanConfig;
 use super::geometry::{Body, Deformation, corrected};
@@ -429,7 +431,12 @@ impl HumanMap {
                 cfg.weights,
                 Some(render_mask),
             )?;
-            let mut grads = raster.backward(&out, &cloud, &l.grads())?;
+            let silhouette = silhouette_grad(&out.alpha, render_mask, cfg.silhouette_weight);
+            let grads_in = ImageGrads {
+                alpha: silhouette.as_ref(),
+                ..l.grads()
+            };
+            let mut grads = raster.backward(&out, &cloud, &grads_in)?;
             self.regularize_scale(&mut grads.log_scales, cfg.scale_weight);
             self.adam.step(&mut self.body.canonical, &grads);
             let Some((trace, act)) = current else {
@@ -661,5 +668,59 @@ fn arms_down(pose: &mut BodyPose) {
     if pose.body_pose.len() > 16 {
         pose.body_pose[15] = DVec3::new(0.0, 0.0, -SHOULDER_DOWN_RAD);
         pose.body_pose[16] = DVec3::new(0.0, 0.0, SHOULDER_DOWN_RAD);
+    }
+}
+
+/// dL/dα of the silhouette term w · mean((α − m)²) over the rendered window
+/// ([`HumanConfig::silhouette_weight`]); `None` when off.
+fn silhouette_grad(alpha: &Image<f32>, mask: &Mask, w: f64) -> Option<Image<f32>> {
+    // `appearance` has checked the mask against the render's size.
+    if !(w > 0.0) {
+        return None;
+    }
+    let scale = (2.0 * w / alpha.as_slice().len().max(1) as f64) as f32;
+    let data = alpha
+        .as_slice()
+        .iter()
+        .zip(mask.as_slice())
+        .map(|(&a, &m)| scale * (a - if m { 1.0 } else { 0.0 }))
+        .collect();
+    Some(Image::from_vec(alpha.width(), alpha.height(), data).expect("the render's size"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The silhouette term's value, as `silhouette_grad` differentiates it.
+    fn silhouette_loss(alpha: &Image<f32>, mask: &Mask, w: f64) -> f64 {
+        let sum: f64 = alpha
+            .as_slice()
+            .iter()
+            .zip(mask.as_slice())
+            .map(|(&a, &m)| (f64::from(a) - if m { 1.0 } else { 0.0 }).powi(2))
+            .sum();
+        w * sum / alpha.as_slice().len() as f64
+    }
+
+    #[test]
+    fn the_silhouette_gradient_matches_finite_differences() {
+        let (w, h) = (5, 4);
+        let alpha = Image::from_vec(w, h, (0..20).map(|i| (i as f32 * 0.37) % 1.0).collect())
+            .expect("size");
+        let mask = Image::from_vec(w, h, (0..20).map(|i| i % 3 == 0).collect()).expect("size");
+        let grad = silhouette_grad(&alpha, &mask, 5.0).expect("on");
+        let eps = 1e-3;
+        for i in 0..20 {
+            let mut up = alpha.clone();
+            up.as_mut_slice()[i] += eps;
+            let mut down = alpha.clone();
+            down.as_mut_slice()[i] -= eps;
+            let fd = (silhouette_loss(&up, &mask, 5.0) - silhouette_loss(&down, &mask, 5.0))
+                / (2.0 * f64::from(eps));
+            let g = f64::from(grad.as_slice()[i]);
+            assert!((fd - g).abs() < 1e-4, "pixel {i}: {g} against {fd}");
+        }
+        assert!(silhouette_grad(&alpha, &mask, 0.0).is_none());
     }
 }
