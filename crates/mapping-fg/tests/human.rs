@@ -1,5 +1,6 @@
 //! A human map follows the synthetic walking body (OpenBody, exact depth, its instance mask,
-//! the true camera): the fitted pelvis stays within a bound of the true root.
+//! the true camera): the fitted pelvis stays within a bound of the true root, and the
+//! silhouette term keeps the map's rendered alpha inside the mask.
 
 #![allow(clippy::unwrap_used)]
 
