@@ -53,7 +53,6 @@ const RANGES: &[(&str, f64, f64)] = &[
     ("mapping.loop_closure.min_fit", 0.0, 1.0),
     // Counts of work per frame: far beyond any use, a value only makes the run never end.
     ("tracking.solver.max_iterations", 0.0, 1e4),
-    ("tracking.solver.min_relative_decrease", 0.0, 1.0),
     ("mapping.iterations", 0.0, 1e4),
     ("mapping.align.alternations", 0.0, 100.0),
     ("mapping.align.icp_iterations", 0.0, 1e4),

@@ -254,12 +254,6 @@ pub struct SolverConfig {
     pub max_iterations: usize,
     /// Stop when the update's translation (m) and rotation (rad) norms are both below this.
     pub min_update: f64,
-    /// Stop at a rejected step whose predicted decrease (½ gᵀH⁻¹g of the damped Gauss–Newton
-    /// model) is below this fraction of the level's robust cost, as MINPACK's `ftol`: the
-    /// pose is then at the minimum to within the cost's own roughness. Solves with
-    /// foreground objects as unknowns skip the test (their steps are not the camera's
-    /// alone). 0: off.
-    pub min_relative_decrease: f64,
 }
 
 impl Default for SolverConfig {
@@ -267,27 +261,8 @@ impl Default for SolverConfig {
         Self {
             max_iterations: 30,
             min_update: 1e-5,
-            // Measured: docs/tracking.md (evaluations of stage 1 on Bonn 34.8 → 24.5 a frame).
-            min_relative_decrease: 1e-4,
         }
     }
-}
-
-/// The decrease of the quadratic model of `eq` by `step`: −gᵀδ − ½ δᵀHδ.
-fn predicted_decrease(eq: &NormalEquations, step: &Twist) -> f64 {
-    let d = [
-        step.rho.x, step.rho.y, step.rho.z, step.phi.x, step.phi.y, step.phi.z,
-    ];
-    let mut decrease = 0.0;
-    for a in 0..6 {
-        decrease -= eq.g[a] * d[a];
-        for b in 0..6 {
-            // `h` holds the upper triangle.
-            let h = if a <= b { eq.h[a][b] } else { eq.h[b][a] };
-            decrease -= 0.5 * d[a] * h * d[b];
-        }
-    }
-    decrease
 }
 
 /// Outcome of an alignment.
@@ -395,15 +370,6 @@ pub fn align_with_objects(
                     break;
                 }
             } else {
-                // On real frames the robust cost is rugged near its minimum, and a level used
-                // to spend most of its evaluations here, raising μ through rejected steps
-                // that could only gain that roughness.
-                if objects.is_empty()
-                    && predicted_decrease(&eqs[0], &step)
-                        < solver.min_relative_decrease * eqs[0].cost.abs()
-                {
-                    break;
-                }
                 mu *= 10.0;
                 if mu > 1e4 {
                     break;
@@ -429,79 +395,4 @@ pub fn align_with_objects(
         mean_cost: last.cost / last.count.max(1) as f64,
     };
     (alignment, objects)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::pyramid;
-    use splat_core::Intrinsics;
-
-    /// A start at the minimum of a rugged cost: the normal equations ask for a step of
-    /// `step_m` along x, and any move off the start raises the cost.
-    struct Rugged {
-        step_m: f64,
-    }
-
-    impl ResidualTerm for Rugged {
-        fn linearize_split(
-            &self,
-            _data: &LevelPair<'_>,
-            model_from_obs: &Pose,
-            objects: &[Pose],
-        ) -> Vec<NormalEquations> {
-            let mut eq = NormalEquations::default();
-            for a in 0..6 {
-                eq.h[a][a] = 1.0;
-            }
-            eq.g[0] = self.step_m;
-            eq.count = 1;
-            let moved =
-                model_from_obs.translation.length() > 0.0 || model_from_obs.angle_rad() > 0.0;
-            eq.cost = if moved { 2.0 } else { 1.0 };
-            vec![eq; 1 + objects.len()]
-        }
-    }
-
-    /// Evaluations of a two-level alignment under `term` and `solver`, and its pose.
-    fn align_two_levels(term: &Rugged, solver: &SolverConfig) -> (usize, Pose) {
-        let k = Intrinsics::try_new(20.0, 20.0, 7.5, 7.5, 16, 16).expect("intrinsics");
-        let levels = pyramid::build(Image::new(16, 16, 0.5), Image::new(16, 16, 1.0), k, 2);
-        assert_eq!(levels.len(), 2);
-        let a = align(&levels, &levels, &[term], solver);
-        (a.iterations, a.model_from_obs)
-    }
-
-    #[test]
-    fn a_rejected_step_that_could_gain_only_the_roughness_ends_the_level() {
-        // 1 mm asked for, predicted to gain 5·10⁻⁷ of the cost: below the default 10⁻⁴.
-        let term = Rugged { step_m: 1e-3 };
-        let (evaluations, pose) = align_two_levels(&term, &SolverConfig::default());
-        assert_eq!(evaluations, 2, "one evaluation per level");
-        assert_eq!(pose, Pose::IDENTITY);
-        // Without the test each level raises μ through nine rejections before giving up.
-        let off = SolverConfig {
-            min_relative_decrease: 0.0,
-            ..SolverConfig::default()
-        };
-        let (evaluations, pose) = align_two_levels(&term, &off);
-        assert_eq!(evaluations, 2 * 9);
-        assert_eq!(pose, Pose::IDENTITY);
-    }
-
-    #[test]
-    fn the_predicted_decrease_is_that_of_the_quadratic_model() {
-        let mut eq = NormalEquations::default();
-        eq.h[0][0] = 4.0;
-        eq.h[0][1] = 1.0;
-        eq.h[1][1] = 2.0;
-        eq.g = [-2.0, 1.0, 0.0, 0.0, 0.0, 0.0];
-        let step = Twist {
-            rho: glam::DVec3::new(0.5, -0.25, 0.0),
-            phi: glam::DVec3::ZERO,
-        };
-        // −gᵀδ − ½ δᵀHδ with δᵀHδ = 4·0.25 + 2·1·(0.5·−0.25) + 2·0.0625 = 0.875.
-        let expected = -(-2.0 * 0.5 + 1.0 * -0.25) - 0.5 * 0.875;
-        assert!((predicted_decrease(&eq, &step) - expected).abs() < 1e-12);
-    }
 }
