@@ -23,6 +23,10 @@ pub struct MappingConfig {
     pub max_scale_m: f32,
     /// Weight of the scale regulariser.
     pub scale_weight: f32,
+    /// Weight of the free-space term: the mean rendered alpha over a keyframe's
+    /// [`crate::Keyframe::free_space`] pixels. Only keyframes that carry such a mask (a rigid
+    /// item's views) feel it; the background's carry none.
+    pub free_space_weight: f32,
     /// Start new local maps at all. Off by default: one map tracks the short benchmark
     /// sequences best; splits (and with them loop closure) pay off on long sequences, where
     /// one map grows without bound.
@@ -56,6 +60,7 @@ impl Default for MappingConfig {
             },
             max_scale_m: 0.1,
             scale_weight: 0.01,
+            free_space_weight: 1.0,
             split_local_maps: false,
             new_map_translation_m: 0.5,
             new_map_rotation_deg: 50.0,

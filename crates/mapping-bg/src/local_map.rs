@@ -17,6 +17,12 @@ pub struct Keyframe {
     pub frame: Frame,
     /// Static pixels; `None`: all.
     pub static_mask: Option<Mask>,
+    /// Pixels where the camera sees past what the map may hold there, so the map must be
+    /// transparent ([`MappingConfig::free_space_weight`]). A map trained only on its own
+    /// pixels is otherwise free to spread Gaussians over what lies around it. `None` for the
+    /// background, whose every observed surface is its own.
+    #[serde(default)]
+    pub free_space: Option<Mask>,
 }
 
 impl Keyframe {
@@ -25,6 +31,7 @@ impl Keyframe {
             pose,
             frame: observation.frame,
             static_mask: observation.static_mask,
+            free_space: None,
         }
     }
 }
@@ -149,8 +156,18 @@ impl LocalMap {
                 cfg.weights,
                 kf.static_mask.as_ref(),
             )?;
-            last_losses[v] = loss.value;
-            let mut grads = raster.backward(&out, &self.cloud, &loss.grads())?;
+            let free = kf
+                .free_space
+                .as_ref()
+                .map(|free| free_space_term(&out.alpha, free, cfg.free_space_weight))
+                .transpose()?
+                .flatten();
+            last_losses[v] = loss.value + free.as_ref().map_or(0.0, |(value, _)| *value);
+            let image_grads = splat_core::ImageGrads {
+                alpha: free.as_ref().map(|(_, g)| g),
+                ..loss.grads()
+            };
+            let mut grads = raster.backward(&out, &self.cloud, &image_grads)?;
             // Scale regulariser: ½·w·Σ max(0, log s − log s_max)².
             let log_max = cfg.max_scale_m.ln();
             for (g, s) in grads.log_scales.iter_mut().zip(&self.cloud.log_scales) {
@@ -185,5 +202,67 @@ impl LocalMap {
     /// Removes nearly transparent and oversized Gaussians ([`densify::prune`]).
     pub fn prune(&mut self, cfg: &MappingConfig) {
         densify::prune(&mut self.cloud, &mut self.adam, &cfg.densify);
+    }
+}
+
+/// `weight` × the mean rendered `alpha` over the `free` pixels, and its gradient in the
+/// alpha image; `None` without free pixels or weight.
+///
+/// # Errors
+/// [`splat_core::Error::SizeMismatch`] when the mask is not the render's size.
+fn free_space_term(
+    alpha: &splat_core::Image<f32>,
+    free: &Mask,
+    weight: f32,
+) -> Result<Option<(f64, splat_core::Image<f32>)>> {
+    if free.size() != alpha.size() {
+        return Err(splat_core::Error::SizeMismatch {
+            what: "keyframe free-space mask".into(),
+            expected: format!("{:?}", alpha.size()),
+            got: format!("{:?}", free.size()),
+        });
+    }
+    let n = free.as_slice().iter().filter(|f| **f).count();
+    if n == 0 || weight <= 0.0 {
+        return Ok(None);
+    }
+    let g = weight / n as f32;
+    let (w, h) = alpha.size();
+    let grad = free
+        .as_slice()
+        .iter()
+        .map(|&f| if f { g } else { 0.0 })
+        .collect();
+    let value = alpha
+        .as_slice()
+        .iter()
+        .zip(free.as_slice())
+        .filter(|(_, f)| **f)
+        .map(|(a, _)| f64::from(*a))
+        .sum::<f64>()
+        * f64::from(g);
+    Ok(Some((value, splat_core::Image::from_vec(w, h, grad)?)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use splat_core::Image;
+
+    #[test]
+    fn the_free_space_term_is_the_weighted_mean_alpha_of_its_pixels() {
+        let alpha = Image::from_vec(2, 2, vec![0.2, 0.8, 0.5, 1.0]).unwrap();
+        let free = Image::from_vec(2, 2, vec![true, true, false, false]).unwrap();
+        let (value, grad) = free_space_term(&alpha, &free, 2.0).unwrap().unwrap();
+        assert!((value - 2.0 * 0.5).abs() < 1e-6, "{value}");
+        assert_eq!(grad.as_slice(), &[1.0, 1.0, 0.0, 0.0]);
+        let none = Image::new(2, 2, false);
+        assert!(free_space_term(&alpha, &none, 2.0).unwrap().is_none());
+        assert!(free_space_term(&alpha, &free, 0.0).unwrap().is_none());
+        let wrong = Image::new(3, 2, true);
+        assert!(matches!(
+            free_space_term(&alpha, &wrong, 2.0),
+            Err(splat_core::Error::SizeMismatch { .. })
+        ));
     }
 }

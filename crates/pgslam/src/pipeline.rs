@@ -1196,6 +1196,7 @@ mod tests {
             pose: Pose::IDENTITY,
             frame,
             static_mask,
+            free_space: None,
         }
     }
 

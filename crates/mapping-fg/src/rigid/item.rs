@@ -16,6 +16,10 @@ use super::{MotionEstimate, RansacConfig, estimate_motion, flow_matches};
 use crate::Result;
 use crate::window::Window;
 
+/// Rendered alpha below which an item is taken to cover nothing, so no free space is judged
+/// against its depth there.
+const FREE_SPACE_MIN_ALPHA: f32 = 0.01;
+
 /// Rigid-item options (TOML `[items]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -457,11 +461,11 @@ impl ItemMap {
             let f0 = window.frame(f0);
             self.map
                 .add_gaussians(&f0, &before, &window.crop(&moving), &cfg.mapping);
-            self.push_view(&f0, before, window.crop(mask));
+            self.push_view(raster, &f0, before, window.crop(mask), cfg)?;
         }
         let after = world_from_item.inverse() * c1;
         if let Some((window, seen)) = self.windowed_mask(raster, k, &after, Some(&f1.depth), cfg)? {
-            self.push_view(&window.frame(f1), after, seen);
+            self.push_view(raster, &window.frame(f1), after, seen, cfg)?;
         }
         self.map.optimize(raster, &cfg.mapping)?;
         let motion = MotionEstimate { delta, ..motion };
@@ -535,16 +539,46 @@ impl ItemMap {
     }
 
     /// Keeps the view as the newest of the (at most `window`) views the appearance is refined
-    /// over.
-    fn push_view(&mut self, frame: &Frame, item_from_camera: Pose, mask: Mask) {
+    /// over, with its free space: the pixels off the item's `mask` whose observed surface lies
+    /// more than `mask_depth_m` behind what the item renders there. The camera sees past the
+    /// item at those pixels, so its Gaussians must not cover them; trained on its own pixels
+    /// alone, the item spreads large Gaussians over what lies around it.
+    ///
+    /// # Errors
+    /// A render error.
+    fn push_view(
+        &mut self,
+        raster: &mut dyn Rasterizer,
+        frame: &Frame,
+        item_from_camera: Pose,
+        mask: Mask,
+        cfg: &ItemConfig,
+    ) -> Result<()> {
+        let out = raster.render(
+            &self.map.cloud,
+            &Camera::from_world_pose(frame.intrinsics, item_from_camera),
+            &RenderOptions::default(),
+        )?;
+        let rendered = out.normalized_depth(FREE_SPACE_MIN_ALPHA);
+        let free = rendered
+            .as_slice()
+            .iter()
+            .zip(frame.depth.as_slice())
+            .zip(mask.as_slice())
+            .map(|((&r, &d), &m)| !m && r > 0.0 && d > r + cfg.mask_depth_m)
+            .collect();
+        let (w, h) = mask.size();
+        let free_space = Some(Image::from_vec(w, h, free)?);
         let observation = Observation::masked(frame.clone(), mask);
         self.map.keyframes.push(Keyframe {
             pose: item_from_camera,
             frame: observation.frame,
             static_mask: observation.static_mask,
+            free_space,
         });
         let excess = self.map.keyframes.len().saturating_sub(2);
         self.map.keyframes.drain(..excess);
+        Ok(())
     }
 }
 
@@ -703,6 +737,54 @@ mod tests {
         // Still, it keeps its pixels: they stay out of the background.
         let (hit, _, truth) = coverage(&item, &p, 0);
         assert!(hit as f64 > 0.85 * truth as f64, "{hit} of {truth}");
+    }
+
+    #[test]
+    fn an_item_does_not_spread_over_what_the_camera_sees_past_it() {
+        // Followed over ten steps, the box's Gaussians rendered over the whole frame: what they
+        // cover off the box (beyond its true mask grown by 2 px) is what stage 2 would take
+        // for the item where the background is seen.
+        let spill = |cfg: &ItemConfig| {
+            let mut raster = CpuRasterizer;
+            let p = pair(1.0, 1.0 / 30.0);
+            let mut item = born(&p, cfg);
+            for i in 0..10 {
+                let p = pair(1.0 + f64::from(i) / 30.0, 1.0 / 30.0);
+                item.step(&mut raster, &views(&p), &p.flow, &p.masks[0], cfg)
+                    .unwrap()
+                    .expect("the box is found");
+            }
+            let p = pair(1.0 + 10.0 / 30.0, 1.0 / 30.0);
+            let f = &p.frames[0];
+            let camera = Camera::from_world_pose(f.intrinsics, item.item_from(&p.cameras[0]));
+            let alpha = raster
+                .render(item.cloud(), &camera, &RenderOptions::default())
+                .unwrap()
+                .alpha;
+            let near_box = perception::geometric::dilate(&p.masks[0], 2);
+            let off = alpha
+                .as_slice()
+                .iter()
+                .zip(near_box.as_slice())
+                .filter(|(a, m)| **a >= 0.1 && !**m)
+                .count();
+            (off, count(&p.masks[0]))
+        };
+        let without = ItemConfig {
+            mapping: MappingConfig {
+                free_space_weight: 0.0,
+                ..ItemConfig::default().mapping
+            },
+            ..ItemConfig::default()
+        };
+        let (off, box_px) = spill(&ItemConfig::default());
+        let (off_without, _) = spill(&without);
+        // Measured: 0 pixels with the free-space term, 467 (6 % of the box's 7821) without.
+        assert!(off * 100 < box_px, "{off} pixels off the box of {box_px}");
+        assert!(
+            off_without * 100 > 3 * box_px,
+            "{off_without} without the term"
+        );
     }
 
     /// The box's item, born from its true mask in the pair's first frame.
