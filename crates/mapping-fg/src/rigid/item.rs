@@ -6,7 +6,7 @@
 use glam::DVec3;
 use mapping_bg::{Keyframe, LocalMap, MappingConfig, Observation, densify};
 use splat_core::optim::GroupRates;
-use splat_core::{Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, RenderOptions};
+use splat_core::{Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, Render, RenderOptions};
 use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
@@ -288,14 +288,14 @@ impl ItemMap {
     ) -> Result<Mask> {
         Ok(
             match self.windowed_mask(raster, k, &self.item_from(camera), depth, cfg)? {
-                Some((window, seen)) => window.paste(&seen, k.width, k.height),
+                Some((window, seen, _)) => window.paste(&seen, k.width, k.height),
                 None => Image::new(k.width, k.height, false),
             },
         )
     }
 
-    /// The item's window of a `k`-sized frame seen from `item_from_camera` and its mask
-    /// there (see [`Self::mask`]); `None` when the item is out of view.
+    /// The item's window of a `k`-sized frame seen from `item_from_camera`, its mask there
+    /// (see [`Self::mask`]) and the render it came from; `None` when the item is out of view.
     fn windowed_mask(
         &self,
         raster: &mut dyn Rasterizer,
@@ -303,20 +303,28 @@ impl ItemMap {
         item_from_camera: &Pose,
         depth: Option<&splat_core::DepthImage>,
         cfg: &ItemConfig,
-    ) -> Result<Option<(Window, Mask)>> {
+    ) -> Result<Option<(Window, Mask, Render)>> {
         let Some(window) = Window::around_cloud(&self.map.cloud, item_from_camera, &k) else {
             return Ok(None);
         };
         let depth = depth.map(|d| window.crop(d));
-        let seen = render_mask(
-            raster,
+        let out = self.render(raster, window.intrinsics(&k), item_from_camera)?;
+        let seen = render_mask(&out, depth.as_ref(), cfg)?;
+        Ok(Some((window, seen, out)))
+    }
+
+    /// The item's map rendered in a `k`-sized view from `item_from_camera`.
+    fn render(
+        &self,
+        raster: &mut dyn Rasterizer,
+        k: Intrinsics,
+        item_from_camera: &Pose,
+    ) -> Result<Render> {
+        Ok(raster.render(
             &self.map.cloud,
-            window.intrinsics(&k),
-            item_from_camera,
-            depth.as_ref(),
-            cfg,
-        )?;
-        Ok(Some((window, seen)))
+            &Camera::from_world_pose(k, *item_from_camera),
+            &RenderOptions::default(),
+        )?)
     }
 
     fn item_from(&self, camera: &Pose) -> Pose {
@@ -427,7 +435,7 @@ impl ItemMap {
         let mut world_from_item = predicted;
         if cfg.refine_pose {
             let start = predicted.inverse() * c1;
-            if let Some((window, observed)) =
+            if let Some((window, observed, _)) =
                 self.windowed_mask(raster, k, &start, Some(&f1.depth), cfg)?
             {
                 let target = Observation::masked(window.frame(f1), observed).frame;
@@ -461,11 +469,16 @@ impl ItemMap {
             let f0 = window.frame(f0);
             self.map
                 .add_gaussians(&f0, &before, &window.crop(&moving), &cfg.mapping);
-            self.push_view(raster, &f0, before, window.crop(mask), cfg)?;
+            let out = self.render(raster, f0.intrinsics, &before)?;
+            self.push_view(&out, &f0, before, window.crop(mask), cfg)?;
         }
         let after = world_from_item.inverse() * c1;
-        if let Some((window, seen)) = self.windowed_mask(raster, k, &after, Some(&f1.depth), cfg)? {
-            self.push_view(raster, &window.frame(f1), after, seen, cfg)?;
+        // The render that gave the mask at t+1 judges its free space too: the cloud has not
+        // changed in between.
+        if let Some((window, seen, out)) =
+            self.windowed_mask(raster, k, &after, Some(&f1.depth), cfg)?
+        {
+            self.push_view(&out, &window.frame(f1), after, seen, cfg)?;
         }
         self.map.optimize(raster, &cfg.mapping)?;
         let motion = MotionEstimate { delta, ..motion };
@@ -542,23 +555,19 @@ impl ItemMap {
     /// over, with its free space: the pixels off the item's `mask` whose observed surface lies
     /// more than `mask_depth_m` behind what the item renders there. The camera sees past the
     /// item at those pixels, so its Gaussians must not cover them; trained on its own pixels
-    /// alone, the item spreads large Gaussians over what lies around it.
+    /// alone, the item spreads large Gaussians over what lies around it. `out` is the item's
+    /// render in that view.
     ///
     /// # Errors
-    /// A render error.
+    /// A mask of another size than the frame.
     fn push_view(
         &mut self,
-        raster: &mut dyn Rasterizer,
+        out: &Render,
         frame: &Frame,
         item_from_camera: Pose,
         mask: Mask,
         cfg: &ItemConfig,
     ) -> Result<()> {
-        let out = raster.render(
-            &self.map.cloud,
-            &Camera::from_world_pose(frame.intrinsics, item_from_camera),
-            &RenderOptions::default(),
-        )?;
         let rendered = out.normalized_depth(FREE_SPACE_MIN_ALPHA);
         let free = rendered
             .as_slice()
@@ -582,22 +591,15 @@ impl ItemMap {
     }
 }
 
-/// The pixels a cloud (item frame) covers seen from `item_from_camera` (see [`ItemMap::mask`]).
+/// The pixels an item's render `out` covers (see [`ItemMap::mask`]).
 fn render_mask(
-    raster: &mut dyn Rasterizer,
-    cloud: &splat_core::GaussianCloud,
-    k: Intrinsics,
-    item_from_camera: &Pose,
+    out: &Render,
     depth: Option<&splat_core::DepthImage>,
     cfg: &ItemConfig,
 ) -> Result<Mask> {
-    let out = raster.render(
-        cloud,
-        &Camera::from_world_pose(k, *item_from_camera),
-        &RenderOptions::default(),
-    )?;
     let rendered = out.normalized_depth(cfg.mask_alpha);
-    let data = (0..(k.width * k.height) as usize)
+    let (w, h) = out.alpha.size();
+    let data = (0..(w * h) as usize)
         .map(|i| {
             let r = rendered.as_slice()[i];
             let near = depth.is_none_or(|d| {
@@ -607,7 +609,7 @@ fn render_mask(
             out.alpha.as_slice()[i] > cfg.mask_alpha && near
         })
         .collect();
-    Ok(Image::from_vec(k.width, k.height, data).expect("frame-sized"))
+    Ok(Image::from_vec(w, h, data)?)
 }
 
 /// The pixels set in both masks.
