@@ -507,8 +507,7 @@ impl ItemMap {
     pub fn two_view_loss(&self, raster: &mut dyn Rasterizer, cfg: &ItemConfig) -> Result<f64> {
         let mut sum = 0.0;
         for kf in &self.map.keyframes {
-            let cam = Camera::from_world_pose(kf.frame.intrinsics, kf.pose);
-            let out = raster.render(&self.map.cloud, &cam, &RenderOptions::default())?;
+            let out = self.render(raster, kf.frame.intrinsics, &kf.pose)?;
             let loss = splat_core::loss::appearance(
                 &out.color,
                 &out.depth,
