@@ -13,7 +13,7 @@ use crate::{Error, PipelineConfig, Result};
 
 const MAGIC: &[u8; 8] = b"PGSLAMCK";
 /// Bumped whenever the saved state changes shape.
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 
 /// The file name of a run folder's checkpoint.
 pub(crate) const FILE: &str = "checkpoint.bin";

@@ -105,6 +105,28 @@ pub struct PipelineConfig {
     pub items: ItemsConfig,
     /// Humans: each person instance mapped on a fitted body (`[humans]`, §IV-A).
     pub humans: mapping_fg::HumanConfig,
+    /// The observed optical flow (`[flow]`).
+    pub flow: FlowConfig,
+}
+
+/// The observed optical flow between consecutive tracked frames (TOML section `[flow]`): DIS
+/// both ways with the forward–backward check, computed once per frame when the items or the
+/// flow constraint need it, and not at all otherwise. `pgslam run --flow DIR` replaces it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlowConfig {
+    /// DIS preset, by OpenCV's names: `"ultrafast"`, `"fast"`, `"medium"` or `"accurate"`.
+    /// `medium` stops its search at half the processing resolution; `accurate` goes down to
+    /// the processing resolution itself, at about four times the time (docs/flow.md).
+    pub preset: flow::Preset,
+}
+
+impl Default for FlowConfig {
+    fn default() -> Self {
+        Self {
+            preset: flow::Preset::Medium,
+        }
+    }
 }
 
 /// Rigid items (TOML section `[items]`, §IV-B): moving pixels are found by motion
@@ -137,6 +159,7 @@ impl Default for PipelineConfig {
             recovery: RecoveryConfig::default(),
             items: ItemsConfig::default(),
             humans: mapping_fg::HumanConfig::default(),
+            flow: FlowConfig::default(),
         }
     }
 }
@@ -270,5 +293,31 @@ mod tests {
             want.perception.persons.min_score
         );
         assert_eq!(got.tracking, want.tracking);
+    }
+
+    #[test]
+    fn the_flow_preset_is_read_by_its_opencv_name_and_an_unknown_one_is_named() {
+        assert_eq!(PipelineConfig::default().flow.preset, flow::Preset::Medium);
+        for (name, preset) in [
+            ("ultrafast", flow::Preset::UltraFast),
+            ("accurate", flow::Preset::Accurate),
+        ] {
+            let got = load(&format!("[flow]\npreset = \"{name}\"\n"));
+            assert_eq!(got.flow.preset, preset);
+            assert!(got.to_toml().contains(&format!("preset = \"{name}\"")));
+        }
+        let dir = std::env::temp_dir().join(format!("pgslam-cfg-preset-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("config.toml");
+        std::fs::write(&file, "[flow]\npreset = \"slow\"\n").unwrap();
+        let err = PipelineConfig::from_toml_file(&file)
+            .unwrap_err()
+            .to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(err.contains("config.toml") && err.contains("slow"), "{err}");
+        assert!(
+            err.contains("accurate"),
+            "the valid names are listed: {err}"
+        );
     }
 }

@@ -37,7 +37,7 @@ mod run;
 mod saved_run;
 
 pub use backend::Backend;
-pub use config::{ItemsConfig, PerceptionConfig, PipelineConfig, Resolution};
+pub use config::{FlowConfig, ItemsConfig, PerceptionConfig, PipelineConfig, Resolution};
 pub use error::{Error, Result};
 pub use mcap_log::McapLog;
 pub use output::{outputs, prepare_out_dir, write_config, write_results};

@@ -18,6 +18,11 @@ use crate::{Error, FlowField, OpticalFlow, Result};
 
 /// Speed/accuracy presets, named after OpenCV's (see [`DisConfig::preset`] for the values).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "lowercase")
+)]
 pub enum Preset {
     /// Finest level ¼ resolution, 8 px patches every 4 px, 12 iterations, no refinement.
     UltraFast,

@@ -16,7 +16,7 @@ use crate::Result;
 impl Pipeline {
     /// The observed flow from the last tracked frame to `frame`, with occluded or
     /// inconsistent pixels at confidence 0: the precomputed flow when the run has it (`pgslam
-    /// run --flow DIR`), else DIS `medium` both ways. `None` without a last tracked frame.
+    /// run --flow DIR`), else DIS (`[flow] preset`) both ways. `None` without a last tracked frame.
     pub(super) fn observed_flow(&mut self, frame: &Frame) -> Result<Option<Arc<FlowField>>> {
         let Some(prev) = &self.state.previous else {
             return Ok(None);
@@ -31,7 +31,7 @@ impl Pipeline {
         let flow = match &self.precomputed_flow {
             Some(p) => p.flow(prev.frame.timestamp_s, (k.width, k.height))?,
             None => flow::forward_backward(
-                &flow::Dis::new(flow::Preset::Medium),
+                &flow::Dis::new(self.config.flow.preset),
                 &prev.frame.rgb,
                 &frame.rgb,
                 &flow::ConsistencyConfig::default(),
