@@ -13,9 +13,18 @@ use super::flow::flow_term;
 use super::{HUMAN_MAX_GAP_S, Pipeline, PipelineState, without};
 use crate::Result;
 
-/// Rendered foreground alpha from which a dynamic pixel counts as explained by the
-/// foreground maps, and rejoins stage 2.
+/// Rendered foreground alpha from which a dynamic pixel counts as covered by the foreground
+/// maps.
 const EXPLAINED_ALPHA: f32 = 0.5;
+
+/// Largest gap between the foreground's rendered depth (normalised by its alpha) and the
+/// observed depth, as a fraction of the observed, at which a covered dynamic pixel counts as
+/// explained and rejoins stage 2. Why: a person's map, fitted one frame at a time from a
+/// detector's mask and a keypoint body fit, covers pixels its geometry does not match (a limb
+/// off the body, the wall behind it), and there its residuals pull the camera towards the
+/// map's error. On the Bonn slice about half the covered pixels fail this test at 5 %
+/// (docs/tracking.md, "Only the dynamic pixels the foreground explains").
+const EXPLAINED_DEPTH_RATIO: f32 = 0.05;
 
 impl Pipeline {
     /// Stage 2 for `frame` from its accepted stage-1 result; `dynamic` is the frame's dynamic
@@ -99,7 +108,8 @@ impl Pipeline {
         Ok(if result.ok { result } else { stage_one })
     }
 
-    /// The pixels of `dynamic` that the `foreground`, rendered at `pose`, does not cover.
+    /// The pixels of `dynamic` that the `foreground`, rendered at `pose`, does not explain
+    /// ([`explained`]).
     fn unexplained(
         &mut self,
         dynamic: &Mask,
@@ -107,20 +117,32 @@ impl Pipeline {
         frame: &Frame,
         pose: Pose,
     ) -> Result<Mask> {
-        let alpha = self
-            .raster
-            .render(
-                foreground,
-                &Camera::from_world_pose(frame.intrinsics, pose),
-                &RenderOptions::default(),
-            )?
-            .alpha;
+        let render = self.raster.render(
+            foreground,
+            &Camera::from_world_pose(frame.intrinsics, pose),
+            &RenderOptions::default(),
+        )?;
         let mut mask = dynamic.clone();
-        for (m, a) in mask.as_mut_slice().iter_mut().zip(alpha.as_slice()) {
-            *m &= *a < EXPLAINED_ALPHA;
+        let pixels = render.alpha.as_slice().iter().zip(render.depth.as_slice());
+        for ((m, (alpha, depth)), observed) in mask
+            .as_mut_slice()
+            .iter_mut()
+            .zip(pixels)
+            .zip(frame.depth.as_slice())
+        {
+            *m &= !explained(*alpha, *depth, *observed);
         }
         Ok(mask)
     }
+}
+
+/// Whether a pixel the foreground renders with `alpha` and (unnormalised, eq. 2) `depth` is
+/// explained by it where the sensor measured `observed` (0: no measurement, never explained):
+/// covered, and at the observed depth.
+fn explained(alpha: f32, depth: f32, observed: f32) -> bool {
+    alpha >= EXPLAINED_ALPHA
+        && observed > 0.0
+        && (depth / alpha - observed).abs() <= EXPLAINED_DEPTH_RATIO * observed
 }
 
 /// A foreground object this frame updated, its Gaussians tagged with its index among them.
@@ -171,5 +193,24 @@ impl PipelineState {
             }
         }
         Ok(objects)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_covered_pixel_is_explained_only_at_the_observed_depth() {
+        // Rendered at 2 m with alpha 0.8: the unnormalised depth is 1.6.
+        assert!(explained(0.8, 1.6, 2.0));
+        assert!(explained(0.8, 1.6, 2.09), "within 5 % of 2.09 m");
+        assert!(
+            !explained(0.8, 1.6, 2.2),
+            "the wall 20 cm behind the render"
+        );
+        assert!(!explained(0.8, 1.6, 1.8), "something in front of it");
+        assert!(!explained(0.8, 1.6, 0.0), "no measurement");
+        assert!(!explained(0.4, 0.8, 2.0), "covered too thinly");
     }
 }
