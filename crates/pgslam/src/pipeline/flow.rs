@@ -16,7 +16,8 @@ use crate::Result;
 impl Pipeline {
     /// The observed flow from the last tracked frame to `frame`, with occluded or
     /// inconsistent pixels at confidence 0: the precomputed flow when the run has it (`pgslam
-    /// run --flow DIR`), else DIS (`[flow] preset`) both ways. `None` without a last tracked frame.
+    /// run --flow DIR`), else DIS (`[flow] preset`) both ways. `None` without a last tracked
+    /// frame.
     pub(super) fn observed_flow(&mut self, frame: &Frame) -> Result<Option<Arc<FlowField>>> {
         let Some(prev) = &self.state.previous else {
             return Ok(None);

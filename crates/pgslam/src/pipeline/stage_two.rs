@@ -20,9 +20,9 @@ const EXPLAINED_ALPHA: f32 = 0.5;
 /// Largest gap between the foreground's rendered depth (normalised by its alpha) and the
 /// observed depth, as a fraction of the observed, at which a covered dynamic pixel counts as
 /// explained and rejoins stage 2. Why: a person's map, fitted one frame at a time from a
-/// detector's mask and a keypoint body fit, covers pixels its geometry does not match (a limb
-/// off the body, the wall behind it), and there its residuals pull the camera towards the
-/// map's error. On the Bonn slice about half the covered pixels fail this test at 5 %
+/// detector's mask and a keypoint body fit, covers pixels its geometry does not match (on
+/// the Bonn slice, for one, an arm of the body fit laid over the wall), and there its
+/// residuals pull the camera towards the map's error. On the Bonn slice about half the covered pixels fail this test at 5 %
 /// (docs/tracking.md, "Only the dynamic pixels the foreground explains").
 const EXPLAINED_DEPTH_RATIO: f32 = 0.05;
 
