@@ -95,7 +95,7 @@ pub(super) fn flow_term(
         next_means: motion.map(|(m, _)| m),
     };
     let first_dynamic = motion.map_or(usize::MAX, |(_, f)| f);
-    let explained = |x: u32, y: u32| {
+    let carried_by_foreground = |x: u32, y: u32| {
         let (mut fg, mut all) = (0.0, 0.0);
         for (id, w) in contributors.pixel(x, y) {
             all += w;
@@ -112,7 +112,7 @@ pub(super) fn flow_term(
         model,
         |x, y| {
             if observed.confidence(x, y) <= 0.0
-                || (dynamic.is_some_and(|d| *d.get(x, y)) && !explained(x, y))
+                || (dynamic.is_some_and(|d| *d.get(x, y)) && !carried_by_foreground(x, y))
             {
                 return None;
             }

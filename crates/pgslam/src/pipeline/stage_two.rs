@@ -122,8 +122,9 @@ impl Pipeline {
             &Camera::from_world_pose(frame.intrinsics, pose),
             &RenderOptions::default(),
         )?;
+        let depth = render.normalized_depth(0.0);
         let mut mask = dynamic.clone();
-        let pixels = render.alpha.as_slice().iter().zip(render.depth.as_slice());
+        let pixels = render.alpha.as_slice().iter().zip(depth.as_slice());
         for ((m, (alpha, depth)), observed) in mask
             .as_mut_slice()
             .iter_mut()
@@ -136,13 +137,13 @@ impl Pipeline {
     }
 }
 
-/// Whether a pixel the foreground renders with `alpha` and (unnormalised, eq. 2) `depth` is
+/// Whether a pixel the foreground renders with `alpha` at (alpha-normalised) `depth` is
 /// explained by it where the sensor measured `observed` (0: no measurement, never explained):
 /// covered, and at the observed depth.
 fn explained(alpha: f32, depth: f32, observed: f32) -> bool {
     alpha >= EXPLAINED_ALPHA
         && observed > 0.0
-        && (depth / alpha - observed).abs() <= EXPLAINED_DEPTH_RATIO * observed
+        && (depth - observed).abs() <= EXPLAINED_DEPTH_RATIO * observed
 }
 
 /// A foreground object this frame updated, its Gaussians tagged with its index among them.
@@ -202,15 +203,15 @@ mod tests {
 
     #[test]
     fn a_covered_pixel_is_explained_only_at_the_observed_depth() {
-        // Rendered at 2 m with alpha 0.8: the unnormalised depth is 1.6.
-        assert!(explained(0.8, 1.6, 2.0));
-        assert!(explained(0.8, 1.6, 2.09), "within 5 % of 2.09 m");
+        // Rendered at 2 m with alpha 0.8.
+        assert!(explained(0.8, 2.0, 2.0));
+        assert!(explained(0.8, 2.0, 2.09), "within 5 % of 2.09 m");
         assert!(
-            !explained(0.8, 1.6, 2.2),
+            !explained(0.8, 2.0, 2.2),
             "the wall 20 cm behind the render"
         );
-        assert!(!explained(0.8, 1.6, 1.8), "something in front of it");
-        assert!(!explained(0.8, 1.6, 0.0), "no measurement");
-        assert!(!explained(0.4, 0.8, 2.0), "covered too thinly");
+        assert!(!explained(0.8, 2.0, 1.8), "something in front of it");
+        assert!(!explained(0.8, 2.0, 0.0), "no measurement");
+        assert!(!explained(0.4, 2.0, 2.0), "covered too thinly");
     }
 }
