@@ -389,7 +389,7 @@ impl HumanMap {
             (true, Some(prev), Some(_)) => Some(pose_features(model, &prev.pose(), pose)),
             _ => None,
         };
-        let rest = self.rest_means();
+        let encoded = self.mlp.as_ref().map(|m| m.encode(&self.rest_means()));
         let mut root_adam = Adam::default();
         let mut loss = f64::NAN;
         for it in 0..iterations {
@@ -402,8 +402,8 @@ impl HumanMap {
                     (c, &l.frame, &l.mask, l.world_from_camera, None)
                 }
                 None => {
-                    let act = match (&features, &self.mlp) {
-                        (Some(f), Some(m)) => Some(m.forward(&rest, f)),
+                    let act = match (&features, &self.mlp, &encoded) {
+                        (Some(f), Some(m), Some(e)) => Some(m.forward_encoded(e, f)),
                         _ => None,
                     };
                     let (cloud, trace) = self.body.posed(

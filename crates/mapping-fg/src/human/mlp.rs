@@ -7,8 +7,14 @@
 //!   every Gaussian of a frame, so its part of the first layer is computed once and broadcast.
 //! - Two linear heads read the last hidden layer: Δμ (m) and ΔR as an axis-angle vector. Both
 //!   start at zero, so an untrained network leaves the body exactly as skinning put it.
+//! - The Gaussians are processed in blocks of 1024 rows on rayon's threads: each
+//!   row is independent but for the weight gradients, which are summed block by block in a
+//!   fixed order, so a result does not depend on the thread count.
+
+use std::sync::Arc;
 
 use faer::{Mat, MatRef};
+use rayon::prelude::*;
 
 /// Size and training of the deformation network (TOML `[humans.mlp]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -121,14 +127,33 @@ impl Dense {
     }
 }
 
+/// Gaussians per block of the forward and backward passes: fixed, so that the order in which
+/// the weight gradients are summed does not depend on the machine.
+const ROWS_PER_BLOCK: usize = 1024;
+
+/// E(μ) of a set of rest positions, in blocks of rows ([`DeformationMlp::encode`]). The rest positions of a human's Gaussians stay put while its
+/// map is optimised, so one encoding serves every iteration.
+#[derive(Clone, Debug)]
+pub struct Encoding {
+    frequencies: usize,
+    rows: usize,
+    blocks: Arc<[Mat<f64>]>,
+}
+
+/// One block's activations.
+struct Block {
+    /// Each hidden layer's output after the ReLU (rows × width).
+    hidden: Vec<Mat<f64>>,
+}
+
 /// What [`DeformationMlp::forward`] keeps for the backward pass.
 pub struct Activations {
-    /// Encoded inputs (N × E).
-    encoded: Mat<f64>,
+    /// Encoded inputs.
+    encoded: Encoding,
     /// The pose variation.
     pose: Vec<f64>,
-    /// Each hidden layer's output after the ReLU (N × width).
-    hidden: Vec<Mat<f64>>,
+    /// Per block of rows.
+    blocks: Vec<Block>,
     /// Δμ and ΔR per Gaussian (N × 6).
     pub outputs: Mat<f64>,
 }
@@ -197,60 +222,124 @@ impl DeformationMlp {
             .chain(std::iter::once(&mut self.heads))
     }
 
+    /// E(μ) of rest positions `rest` (body frame), for [`Self::forward_encoded`].
+    pub fn encode(&self, rest: &[[f64; 3]]) -> Encoding {
+        Encoding {
+            frequencies: self.frequencies,
+            rows: rest.len(),
+            blocks: rest
+                .par_chunks(ROWS_PER_BLOCK)
+                .map(|r| encode(r, self.frequencies))
+                .collect::<Vec<_>>()
+                .into(),
+        }
+    }
+
     /// Δμ, ΔR for Gaussians at rest positions `rest` (body frame) under the pose variation
     /// `pose` ([`POSE_FEATURES`] values).
     ///
     /// # Panics
     /// When `pose` does not have [`POSE_FEATURES`] values (a programming error).
     pub fn forward(&self, rest: &[[f64; 3]], pose: &[f64]) -> Activations {
+        self.forward_encoded(&self.encode(rest), pose)
+    }
+
+    /// [`Self::forward`] on rest positions already encoded.
+    ///
+    /// # Panics
+    /// When `pose` does not have [`POSE_FEATURES`] values, or `encoded` was made by a network
+    /// of other frequencies (programming errors).
+    pub fn forward_encoded(&self, encoded: &Encoding, pose: &[f64]) -> Activations {
         assert_eq!(pose.len(), POSE_FEATURES, "pose variation length");
-        let encoded = encode(rest, self.frequencies);
+        assert_eq!(
+            encoded.frequencies, self.frequencies,
+            "encoding frequencies"
+        );
         let shift: Vec<f64> = {
             let p = MatRef::from_row_major_slice(pose, 1, POSE_FEATURES);
             let s = p * self.first_pose.weights().transpose();
             (0..s.ncols()).map(|j| s[(0, j)]).collect()
         };
-        let mut h = self.first.forward(encoded.as_ref(), Some(&shift));
-        relu(&mut h);
-        let mut hidden = vec![h];
-        for layer in &self.hidden {
-            let mut h = layer.forward(hidden.last().expect("one layer").as_ref(), None);
-            relu(&mut h);
-            hidden.push(h);
+        let (blocks, heads): (Vec<Block>, Vec<Mat<f64>>) = encoded
+            .blocks
+            .par_iter()
+            .map(|e| {
+                let mut h = self.first.forward(e.as_ref(), Some(&shift));
+                relu(&mut h);
+                let mut hidden = vec![h];
+                for layer in &self.hidden {
+                    let mut h = layer.forward(hidden.last().expect("one layer").as_ref(), None);
+                    relu(&mut h);
+                    hidden.push(h);
+                }
+                let out = self
+                    .heads
+                    .forward(hidden.last().expect("one layer").as_ref(), None);
+                (Block { hidden }, out)
+            })
+            .unzip();
+        let mut outputs = Mat::zeros(encoded.rows, OUTPUTS);
+        for (b, head) in heads.iter().enumerate() {
+            outputs
+                .as_mut()
+                .subrows_mut(b * ROWS_PER_BLOCK, head.nrows())
+                .copy_from(head);
         }
-        let outputs = self
-            .heads
-            .forward(hidden.last().expect("one layer").as_ref(), None);
         Activations {
-            encoded,
+            encoded: encoded.clone(),
             pose: pose.to_vec(),
-            hidden,
+            blocks,
             outputs,
         }
     }
 
     /// dL/d(every parameter), in the order [`Self::apply`] takes, from dL/d outputs (N × 6).
     pub fn backward(&self, act: &Activations, d_outputs: MatRef<'_, f64>) -> Vec<f64> {
+        let parts: Vec<Vec<f64>> = act
+            .blocks
+            .par_iter()
+            .zip(act.encoded.blocks.par_iter())
+            .enumerate()
+            .map(|(b, (block, encoded))| {
+                let rows = encoded.nrows();
+                let d = d_outputs.subrows(b * ROWS_PER_BLOCK, rows);
+                self.block_gradient(block, encoded.as_ref(), &act.pose, d)
+            })
+            .collect();
+        let mut total = vec![0.0; self.parameter_count()];
+        for part in &parts {
+            total.iter_mut().zip(part).for_each(|(t, p)| *t += p);
+        }
+        total
+    }
+
+    /// One block's share of [`Self::backward`].
+    fn block_gradient(
+        &self,
+        block: &Block,
+        encoded: MatRef<'_, f64>,
+        pose: &[f64],
+        d_outputs: MatRef<'_, f64>,
+    ) -> Vec<f64> {
         let mut grad = self.zeroed();
-        let last = act.hidden.len() - 1;
+        let last = block.hidden.len() - 1;
         self.heads
-            .accumulate(act.hidden[last].as_ref(), d_outputs, &mut grad.heads);
+            .accumulate(block.hidden[last].as_ref(), d_outputs, &mut grad.heads);
         let mut g = d_outputs * self.heads.weights();
         for k in (0..=last).rev() {
-            relu_backward(&mut g, &act.hidden[k]);
+            relu_backward(&mut g, &block.hidden[k]);
             if k == 0 {
-                self.first
-                    .accumulate(act.encoded.as_ref(), g.as_ref(), &mut grad.first);
+                self.first.accumulate(encoded, g.as_ref(), &mut grad.first);
                 for o in 0..self.first_pose.outputs {
                     let col: f64 = (0..g.nrows()).map(|r| g[(r, o)]).sum();
-                    for (i, p) in act.pose.iter().enumerate() {
+                    for (i, p) in pose.iter().enumerate() {
                         grad.first_pose.w[o * POSE_FEATURES + i] += col * p;
                     }
                 }
             } else {
                 let layer = &self.hidden[k - 1];
                 layer.accumulate(
-                    act.hidden[k - 1].as_ref(),
+                    block.hidden[k - 1].as_ref(),
                     g.as_ref(),
                     &mut grad.hidden[k - 1],
                 );
@@ -416,15 +505,19 @@ mod tests {
             .sum()
     }
 
-    #[test]
-    fn gradients_match_finite_differences() {
-        let cfg = MlpConfig {
-            depth: 3,
+    /// A small [`trained_like`] network of `depth` hidden layers.
+    fn small(depth: usize) -> DeformationMlp {
+        trained_like(&MlpConfig {
+            depth,
             width: 16,
             frequencies: 2,
             ..MlpConfig::default()
-        };
-        let net = trained_like(&cfg);
+        })
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        let net = small(3);
         let (rest, pose) = inputs(7, 3);
         let mut rng = fastrand::Rng::with_seed(5);
         let c = Mat::from_fn(rest.len(), OUTPUTS, |_, _| rng.f64() - 0.5);
@@ -451,6 +544,53 @@ mod tests {
         assert!(
             nonzero > params.len() / 2,
             "only {nonzero} non-zero gradients"
+        );
+    }
+
+    #[test]
+    fn rows_spread_over_several_blocks_give_the_same_outputs_and_gradient() {
+        let net = small(2);
+        // Three blocks, the last one partial.
+        let (rest, pose) = inputs(2 * ROWS_PER_BLOCK + 300, 4);
+        let all = net.forward(&rest, &pose).outputs;
+        for i in [
+            0,
+            ROWS_PER_BLOCK - 1,
+            ROWS_PER_BLOCK,
+            2 * ROWS_PER_BLOCK + 299,
+        ] {
+            let alone = net.forward(&rest[i..=i], &pose).outputs;
+            for j in 0..OUTPUTS {
+                assert!(
+                    (all[(i, j)] - alone[(0, j)]).abs() <= 1e-12 * (1.0 + alone[(0, j)].abs()),
+                    "row {i}, output {j}: {} in the batch, {} alone",
+                    all[(i, j)],
+                    alone[(0, j)]
+                );
+            }
+        }
+        // The summed gradient against a central difference along one random direction.
+        let mut rng = fastrand::Rng::with_seed(8);
+        let c = Mat::from_fn(rest.len(), OUTPUTS, |_, _| rng.f64() - 0.5);
+        let grad = net.backward(&net.forward(&rest, &pose), c.as_ref());
+        let params = net.parameters();
+        let v: Vec<f64> = params.iter().map(|_| rng.f64() - 0.5).collect();
+        let h = 1e-6;
+        let at = |sign: f64| {
+            let mut probe = net.clone();
+            let p: Vec<f64> = params
+                .iter()
+                .zip(&v)
+                .map(|(p, v)| p + sign * h * v)
+                .collect();
+            probe.set_parameters(&p);
+            loss(&probe, &rest, &pose, &c)
+        };
+        let fd = (at(1.0) - at(-1.0)) / (2.0 * h);
+        let analytic: f64 = grad.iter().zip(&v).map(|(g, v)| g * v).sum();
+        assert!(
+            (fd - analytic).abs() <= 1e-5 * fd.abs().max(analytic.abs()),
+            "directional derivative {analytic:.6e}, finite difference {fd:.6e}"
         );
     }
 

@@ -22,4 +22,4 @@ mod mlp;
 pub use config::HumanConfig;
 pub use humans::{HumanUpdate, Humans};
 pub use map::{HumanMap, HumanState, PersonView};
-pub use mlp::{DeformationMlp, MlpConfig, OUTPUTS, POSE_FEATURES};
+pub use mlp::{DeformationMlp, Encoding, MlpConfig, OUTPUTS, POSE_FEATURES};
