@@ -7,9 +7,9 @@
 //!   every Gaussian of a frame, so its part of the first layer is computed once and broadcast.
 //! - Two linear heads read the last hidden layer: Δμ (m) and ΔR as an axis-angle vector. Both
 //!   start at zero, so an untrained network leaves the body exactly as skinning put it.
-//! - The Gaussians are processed in blocks of 1024 rows on rayon's threads: each
-//!   row is independent but for the weight gradients, which are summed block by block in a
-//!   fixed order, so a result does not depend on the thread count.
+//! - The Gaussians are processed in blocks of 1024 rows on rayon's threads: each row is
+//!   independent but for the weight gradients, which are summed block by block in a fixed
+//!   order, so a result does not depend on the thread count.
 
 use std::sync::Arc;
 
@@ -131,8 +131,9 @@ impl Dense {
 /// the weight gradients are summed does not depend on the machine.
 const ROWS_PER_BLOCK: usize = 1024;
 
-/// E(μ) of a set of rest positions, in blocks of rows ([`DeformationMlp::encode`]). The rest positions of a human's Gaussians stay put while its
-/// map is optimised, so one encoding serves every iteration.
+/// E(μ) of a set of rest positions, in blocks of rows ([`DeformationMlp::encode`]). The rest
+/// positions of a human's Gaussians stay put while its map is optimised, so one encoding
+/// serves every iteration.
 #[derive(Clone, Debug)]
 pub struct Encoding {
     frequencies: usize,
