@@ -389,7 +389,11 @@ impl HumanMap {
             (true, Some(prev), Some(_)) => Some(pose_features(model, &prev.pose(), pose)),
             _ => None,
         };
-        let encoded = self.mlp.as_ref().map(|m| m.encode(&self.rest_means()));
+        // Only a two-view update runs the network.
+        let encoded = features
+            .as_ref()
+            .and(self.mlp.as_ref())
+            .map(|m| m.encode(&self.rest_means()));
         let mut root_adam = Adam::default();
         let mut loss = f64::NAN;
         for it in 0..iterations {
