@@ -6,7 +6,9 @@
 use glam::DVec3;
 use mapping_bg::{Keyframe, LocalMap, MappingConfig, Observation, densify};
 use splat_core::optim::GroupRates;
-use splat_core::{Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, Render, RenderOptions};
+use splat_core::{
+    Camera, Frame, Image, Intrinsics, Mask, Pose, Rasterizer, Render, RenderOptions, Twist,
+};
 use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
@@ -331,6 +333,28 @@ impl ItemMap {
         self.world_from_item().inverse() * *camera
     }
 
+    /// `world_from_item` at `t_s`: the latest pose, carried on at the velocity of the last
+    /// frame-to-frame motion when `t_s` lies after the latest frame the item was estimated in.
+    /// That happens after a miss, and a step seeds its anchors at this pose: seeded at the
+    /// pose of the frame before the miss, they would keep the item one frame's motion behind
+    /// for good.
+    fn predicted_at(&self, t_s: f64) -> Pose {
+        let n = self.trajectory.len();
+        let (t1, latest) = self.trajectory[n - 1];
+        let Some(&(t0, previous)) = n.checked_sub(2).and_then(|i| self.trajectory.get(i)) else {
+            return latest;
+        };
+        if !(t_s > t1 && t1 > t0) {
+            return latest;
+        }
+        let xi = (latest * previous.inverse()).log();
+        let s = (t_s - t1) / (t1 - t0);
+        Pose::exp(Twist {
+            rho: xi.rho * s,
+            phi: xi.phi * s,
+        }) * latest
+    }
+
     /// The motion ΔM from t to t+1 of the item's pixels `mask` in frame t, from `flow`
     /// (t → t+1) and both depths; `None` with fewer than `min_matches` inliers.
     ///
@@ -394,7 +418,8 @@ impl ItemMap {
         cfg: &ItemConfig,
     ) -> Result<Option<MotionEstimate>> {
         let ((f0, c0), (f1, c1)) = (views.before, views.after);
-        let before = self.item_from(&c0);
+        let at_t = self.predicted_at(f0.timestamp_s);
+        let before = at_t.inverse() * c0;
         let k = f1.intrinsics;
         // The view at t with the segmentation's mask replaces the rendered one kept from the
         // last step. Views are the item's windows.
@@ -449,9 +474,9 @@ impl ItemMap {
                 }
             }
         }
-        let delta = world_from_item * self.world_from_item().inverse();
+        let delta = world_from_item * at_t.inverse();
         let dt = (f1.timestamp_s - f0.timestamp_s).abs().max(1e-3);
-        let moved = (world_from_item.translation - self.world_from_item().translation).length();
+        let moved = (world_from_item.translation - at_t.translation).length();
         if moved > cfg.max_speed_m_s * dt {
             return Ok(self.missed());
         }
@@ -674,6 +699,47 @@ mod tests {
             assert_eq!(step.is_some(), found, "limit {limit} m/s, box {speed} m/s");
             assert_eq!(item.missing, usize::from(!found));
         }
+    }
+
+    #[test]
+    fn a_missed_frame_does_not_leave_the_item_behind() {
+        // Frames t0 … t3: found, missed (no confident flow), found again.
+        let dt = 1.0 / 30.0;
+        let pairs: Vec<Pair> = (0..3).map(|i| pair(1.0 + i as f64 * dt, dt)).collect();
+        let cfg = ItemConfig::default();
+        let mut raster = CpuRasterizer;
+        let mut item = born(&pairs[0], &cfg);
+        let mut blind = pairs[1].flow.clone();
+        blind.confidences_mut().fill(0.0);
+        let flows = [&pairs[0].flow, &blind, &pairs[2].flow];
+        let found: Vec<bool> = pairs
+            .iter()
+            .zip(flows)
+            .map(|(p, f)| {
+                item.step(&mut raster, &views(p), f, &p.masks[0], &cfg)
+                    .unwrap()
+                    .is_some()
+            })
+            .collect();
+        assert_eq!(found, [true, false, true]);
+        // The true pose at t3 of the item frame born at t0.
+        let moved = pairs.iter().fold(Pose::IDENTITY, |m, p| p.truth * m);
+        let truth = moved * item.trajectory[0].1;
+        let c = item.trajectory[0].1.translation;
+        let step = (pairs[2].truth.transform_point(c) - c).length();
+        let err = item.world_from_item().inverse() * truth;
+        let at_item = (item.world_from_item().translation - truth.translation).length();
+        // One frame's motion is what a seed at the stale pose loses; a fraction remains.
+        assert!(
+            at_item < 0.25 * step,
+            "{at_item} m against a step of {step} m"
+        );
+        let step_deg = pairs[2].truth.angle_rad().to_degrees();
+        assert!(
+            err.angle_rad().to_degrees() < 0.25 * step_deg,
+            "{}° against a step of {step_deg}°",
+            err.angle_rad().to_degrees()
+        );
     }
 
     #[test]
