@@ -134,25 +134,32 @@ impl<'a> Grid<'a> {
         }
         near.select_nth_unstable_by(NORMAL_NEIGHBOURS - 1, |a, b| a.0.total_cmp(&b.0));
         let near: Vec<DVec3> = near[..NORMAL_NEIGHBOURS].iter().map(|n| n.1).collect();
-        let mean = near.iter().sum::<DVec3>() / near.len() as f64;
-        let mut cov = Mat::<f64>::zeros(3, 3);
-        for q in &near {
-            let d = *q - mean;
-            for r in 0..3 {
-                for c in 0..3 {
-                    cov[(r, c)] += d[r] * d[c];
-                }
+        plane_normal(&near)
+    }
+}
+
+/// The least-variance direction of `points` (unit, either sign), or `None` where they are
+/// not planar: the smallest eigenvalue of their covariance is not well below the middle one
+/// (an edge, a corner, a line).
+pub fn plane_normal(points: &[DVec3]) -> Option<DVec3> {
+    let mean = points.iter().sum::<DVec3>() / points.len() as f64;
+    let mut cov = Mat::<f64>::zeros(3, 3);
+    for q in points {
+        let d = *q - mean;
+        for r in 0..3 {
+            for c in 0..3 {
+                cov[(r, c)] += d[r] * d[c];
             }
         }
-        let eig = cov.self_adjoint_eigen(faer::Side::Lower).ok()?;
-        let s = eig.S().column_vector();
-        // Eigenvalues ascend: planar when the smallest is well below the middle one.
-        if !(s[0] < 0.25 * s[1]) {
-            return None;
-        }
-        let u = eig.U();
-        Some(DVec3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]))
     }
+    let eig = cov.self_adjoint_eigen(faer::Side::Lower).ok()?;
+    let s = eig.S().column_vector();
+    // Eigenvalues ascend: planar when the smallest is well below the middle one.
+    if !(s[0] < 0.25 * s[1]) {
+        return None;
+    }
+    let u = eig.U();
+    Some(DVec3::new(u[(0, 0)], u[(1, 0)], u[(2, 0)]))
 }
 
 /// Point-to-plane ICP (Gauss–Newton on the left twist of ΔT) of the moving centres onto the
@@ -208,28 +215,61 @@ fn icp(reference: &Grid<'_>, moving: &[Vec3], mut delta: Pose, cfg: &MapAlignCon
 /// that the planes do not constrain.
 const DEGENERATE_EIGEN_RATIO: f64 = 1e-2;
 
+/// The eigen-directions of a 6×6 Gauss–Newton normal matrix, split by how well the
+/// residuals constrain them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Directions {
+    /// Eigenvalue and unit eigenvector of each constrained direction.
+    pub constrained: Vec<(f64, [f64; 6])>,
+    /// Unit eigenvectors of the directions whose eigenvalue is below `min_ratio` of the
+    /// largest: the residuals do not tell where the solution lies along them.
+    pub free: Vec<[f64; 6]>,
+}
+
+impl Directions {
+    /// Splits `h`'s eigen-directions; `None` when `h` is zero or not finite.
+    pub fn of(h: &Mat<f64>, min_ratio: f64) -> Option<Self> {
+        let eig = h.self_adjoint_eigen(faer::Side::Lower).ok()?;
+        let (s, u) = (eig.S().column_vector(), eig.U());
+        let largest = s[5];
+        if !(largest > 0.0) {
+            return None;
+        }
+        let mut out = Self {
+            constrained: Vec::new(),
+            free: Vec::new(),
+        };
+        for k in 0..6 {
+            let v = std::array::from_fn(|a| u[(a, k)]);
+            if s[k] < min_ratio * largest {
+                out.free.push(v);
+            } else {
+                out.constrained.push((s[k], v));
+            }
+        }
+        Some(out)
+    }
+
+    /// The Gauss–Newton step −H⁻¹g within the constrained directions (zero along the free
+    /// ones).
+    pub fn step(&self, g: &Mat<f64>) -> [f64; 6] {
+        let mut step = [0.0; 6];
+        for (s, u) in &self.constrained {
+            let proj = (0..6).map(|a| u[a] * g[(a, 0)]).sum::<f64>() / s;
+            for (st, ua) in step.iter_mut().zip(u) {
+                *st -= proj * ua;
+            }
+        }
+        step
+    }
+}
+
 /// The Gauss–Newton step −H⁻¹g restricted to the directions the planes constrain: a wall
 /// seen alone leaves sliding along it free, and there the step would follow noise
 /// (degeneracy-aware ICP, Zhang et al. ICRA 2016); those directions are left to the
 /// appearance term.
 fn constrained_step(h: &Mat<f64>, g: &Mat<f64>) -> Option<[f64; 6]> {
-    let eig = h.self_adjoint_eigen(faer::Side::Lower).ok()?;
-    let (s, u) = (eig.S().column_vector(), eig.U());
-    let largest = s[5];
-    if !(largest > 0.0) {
-        return None;
-    }
-    let mut step = [0.0; 6];
-    for k in 0..6 {
-        if s[k] < DEGENERATE_EIGEN_RATIO * largest {
-            continue;
-        }
-        let proj = (0..6).map(|a| u[(a, k)] * g[(a, 0)]).sum::<f64>() / s[k];
-        for (a, st) in step.iter_mut().enumerate() {
-            *st -= proj * u[(a, k)];
-        }
-    }
-    Some(step)
+    Some(Directions::of(h, DEGENERATE_EIGEN_RATIO)?.step(g))
 }
 
 /// dL/dη for the left perturbation ΔT ← exp(η)·ΔT, given the renderer's gradient ∇ξ for the

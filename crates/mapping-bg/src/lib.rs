@@ -37,7 +37,9 @@ mod local_map;
 mod loop_closure;
 mod observation;
 
-pub use align::{MapAlignConfig, align_neighbours, delta_gradient, transform_cloud};
+pub use align::{
+    Directions, MapAlignConfig, align_neighbours, delta_gradient, plane_normal, transform_cloud,
+};
 pub use background::{BackgroundMap, Correction};
 pub use config::MappingConfig;
 pub use densify::DensifyConfig;

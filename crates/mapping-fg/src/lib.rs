@@ -4,7 +4,9 @@
 //! Gaussians in the item's own frame and a `world_from_item` pose per frame. Its pose comes
 //! from optical flow + depth as 3-D–3-D matches and an SVD fit inside RANSAC
 //! ([`estimate_motion`]); the matches are item-frame points followed by the flow (anchors),
-//! so depth noise does not accumulate frame after frame. A photometric refinement of the pose
+//! so depth noise does not accumulate frame after frame. A point-to-plane ICP of the item's
+//! Gaussians against each frame's depth ([`IcpConfig`]) then holds the pose to the item's
+//! shape where the flow's error would carry it away. A photometric refinement of the pose
 //! against the item's Gaussians exists ([`ItemConfig::refine_pose`], off: measured biased by
 //! 3–6 mm); the item's appearance is refined over the two views t and t+1 with the centres
 //! frozen (eq. 10). New surface is added where the item's new-observation mask says so. An
@@ -24,8 +26,8 @@ pub use human::{
     DeformationMlp, HumanConfig, HumanMap, HumanState, HumanUpdate, Humans, MlpConfig, PersonView,
 };
 pub use rigid::{
-    ItemConfig, ItemEvidence, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig, Views,
-    estimate_motion, flow_matches,
+    IcpConfig, ItemConfig, ItemEvidence, ItemMap, ItemUpdate, Items, MotionEstimate, RansacConfig,
+    Views, estimate_motion, flow_matches,
 };
 
 /// What can go wrong in the foreground maps.

@@ -1,7 +1,7 @@
 //! One rigid item's map (§IV-B): Gaussians in the item's frame, its `world_from_item` pose per
-//! frame, and the step from t to t+1 — the pose from flow-followed anchors + depth + SVD
-//! (optionally refined photometrically), new surface added, appearance refined over the two
-//! views.
+//! frame, and the step from t to t+1 — the pose from flow-followed anchors + depth + SVD,
+//! refined by ICP against the depth (optionally also photometrically), new surface added,
+//! appearance refined over the two views.
 
 use glam::DVec3;
 use mapping_bg::{Keyframe, LocalMap, MappingConfig, Observation, densify};
@@ -12,6 +12,7 @@ use splat_core::{
 use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
+use super::icp::{IcpConfig, align_to_depth};
 use super::matches::moving_with;
 use super::motion::inliers;
 use super::{MotionEstimate, RansacConfig, estimate_motion, flow_matches};
@@ -28,6 +29,9 @@ const FREE_SPACE_MIN_ALPHA: f32 = 0.01;
 pub struct ItemConfig {
     /// The RANSAC of the SVD motion (`[items.ransac]`).
     pub ransac: RansacConfig,
+    /// The point-to-plane ICP of the item's Gaussians against the depth at t+1 that refines
+    /// the anchors' pose (`[items.map.icp]`).
+    pub icp: IcpConfig,
     /// A motion needs at least this many inlier matches; with fewer the item is missed.
     pub min_matches: usize,
     /// Flow below this confidence gives no match (0 where forward–backward fails).
@@ -43,8 +47,8 @@ pub struct ItemConfig {
     /// default: on the synthetic `moving_box` it made the box's frame-to-frame error larger
     /// (docs/items.md).
     pub refine_pose: bool,
-    /// The photometric refinement is rejected when it moves ΔM further than this from the
-    /// SVD estimate (m): it then slid off the item.
+    /// The ICP and the photometric refinement are rejected when they move ΔM further than
+    /// this from the SVD estimate (m): they then slid off the item.
     pub max_refinement_m: f64,
     /// Tracking options of the photometric refinement (`[items.tracking]`).
     pub tracking: TrackingConfig,
@@ -106,6 +110,7 @@ impl Default for ItemConfig {
         };
         Self {
             ransac: RansacConfig::default(),
+            icp: IcpConfig::default(),
             min_matches: 30,
             min_confidence: 0.5,
             match_stride: 2,
@@ -397,9 +402,10 @@ impl ItemMap {
     /// 2. the anchors move to t+1 with the flow and `world_from_item` at t+1 is their SVD fit
     ///    in RANSAC (outlier anchors dropped), or the item is missed (also when the fit moves
     ///    it faster than `max_speed_m_s`);
-    /// 3. with `refine_pose`, that pose is refined by Gauss–Newton on appearance and depth
-    ///    against the item's Gaussians (the tracker, run on the item as if the camera moved
-    ///    around it);
+    /// 3. that pose is refined by point-to-plane ICP of the item's Gaussians against the depth
+    ///    at t+1, in the directions the depth constrains (`icp`); with `refine_pose`, then by
+    ///    Gauss–Newton on appearance and depth against the item's Gaussians (the tracker, run
+    ///    on the item as if the camera moved around it);
     /// 4. the new surface whose flow follows the item's motion (within the RANSAC's inlier
     ///    distance) gets Gaussians;
     /// 5. the appearance is refined over the two views with the centres frozen (eq. 10).
@@ -458,8 +464,16 @@ impl ItemMap {
         };
         let predicted = motion.delta;
         let mut world_from_item = predicted;
+        if cfg.icp.iterations > 0 {
+            let start = c1.inverse() * predicted;
+            let aligned =
+                c1 * align_to_depth(&self.map.cloud.means, &f1.depth, &k, start, &cfg.icp);
+            if (aligned.translation - predicted.translation).length() <= cfg.max_refinement_m {
+                world_from_item = aligned;
+            }
+        }
         if cfg.refine_pose {
-            let start = predicted.inverse() * c1;
+            let start = world_from_item.inverse() * c1;
             if let Some((window, observed, _)) =
                 self.windowed_mask(raster, k, &start, Some(&f1.depth), cfg)?
             {

@@ -3,6 +3,7 @@
 //! items.
 
 mod anchors;
+mod icp;
 mod item;
 mod items;
 mod matches;
@@ -10,6 +11,7 @@ mod motion;
 #[cfg(test)]
 mod test_scene;
 
+pub use icp::IcpConfig;
 pub use item::{ItemConfig, ItemMap, Views};
 pub use items::{ItemEvidence, ItemUpdate, Items};
 pub use matches::flow_matches;
