@@ -34,8 +34,10 @@ pub struct IcpConfig {
     /// noisy for normals from neighbouring pixels.
     pub normal_radius_px: u32,
     /// Directions of the pose whose information is below this fraction of the best
-    /// constrained one are left as the anchors gave them. On noisy depth a sphere's spin and
-    /// the slide along a box's edge are weakly but falsely constrained, and followed noise.
+    /// constrained one are left as the anchors gave them: a sphere's spin, a box's slide
+    /// along its one face in view. Noisy normals give those a little false information; on
+    /// the synthetic `moving_box` at 0.01 the ball followed the noise, and at 0.05 the box's
+    /// weakly seen turns were cut too (docs/items.md).
     pub min_constraint_ratio: f64,
     /// Gaussian centres used (evenly strided).
     pub samples: usize,
