@@ -188,8 +188,9 @@ fn observed_at(
     Some(((x, y), k.unproject(q, d).as_dvec3()))
 }
 
-/// The observed surface's normal at `pixel` (facing the camera), from the points of its
-/// surface within `radius` pixels; `None` where they are too few or not planar.
+/// The observed surface's normal at `pixel`, from the points of its surface within `radius`
+/// pixels; `None` where they are too few or not planar. Either sign does: the point-to-plane
+/// residual and its Jacobian flip together.
 fn normal_at(depth: &DepthImage, k: &Intrinsics, (x, y): (u32, u32), radius: u32) -> Option<DVec3> {
     let d0 = *depth.get(x, y);
     let r = i64::from(radius);
@@ -209,9 +210,7 @@ fn normal_at(depth: &DepthImage, k: &Intrinsics, (x, y): (u32, u32), radius: u32
     if near.len() < MIN_NORMAL_POINTS {
         return None;
     }
-    let n = mapping_bg::plane_normal(&near)?;
-    let towards = near.iter().sum::<DVec3>();
-    Some(if n.dot(towards) > 0.0 { -n } else { n })
+    mapping_bg::plane_normal(&near)
 }
 
 #[cfg(test)]

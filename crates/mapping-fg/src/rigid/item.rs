@@ -463,12 +463,15 @@ impl ItemMap {
             return Ok(self.missed());
         };
         let predicted = motion.delta;
+        // A refinement that moves the item far from the anchors' pose slid off it.
+        let near =
+            |p: &Pose| (p.translation - predicted.translation).length() <= cfg.max_refinement_m;
         let mut world_from_item = predicted;
         if cfg.icp.iterations > 0 {
             let start = c1.inverse() * predicted;
             let aligned =
                 c1 * align_to_depth(&self.map.cloud.means, &f1.depth, &k, start, &cfg.icp);
-            if (aligned.translation - predicted.translation).length() <= cfg.max_refinement_m {
+            if near(&aligned) {
                 world_from_item = aligned;
             }
         }
@@ -481,9 +484,7 @@ impl ItemMap {
                 let mut tracker = CameraTracker::new(cfg.tracking);
                 let r = tracker.track(raster, &self.map.cloud, &target, start)?;
                 let refined = c1 * r.pose.inverse();
-                let near =
-                    (refined.translation - predicted.translation).length() <= cfg.max_refinement_m;
-                if r.ok && near {
+                if r.ok && near(&refined) {
                     world_from_item = refined;
                 }
             }
