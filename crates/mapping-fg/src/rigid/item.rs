@@ -27,7 +27,7 @@ const FREE_SPACE_MIN_ALPHA: f32 = 0.01;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ItemConfig {
-    /// The RANSAC of the SVD motion (`[items.ransac]`).
+    /// The RANSAC of the SVD motion (`[items.map.ransac]`).
     pub ransac: RansacConfig,
     /// The point-to-plane ICP of the item's Gaussians against the depth at t+1 that refines
     /// the anchors' pose (`[items.map.icp]`).
@@ -50,10 +50,10 @@ pub struct ItemConfig {
     /// The ICP and the photometric refinement are rejected when they move ΔM further than
     /// this from the SVD estimate (m): they then slid off the item.
     pub max_refinement_m: f64,
-    /// Tracking options of the photometric refinement (`[items.tracking]`).
+    /// Tracking options of the photometric refinement (`[items.map.tracking]`).
     pub tracking: TrackingConfig,
     /// The item's map: densification, appearance refinement over the two views
-    /// (`[items.mapping]`; centres frozen by default, as eq. 10).
+    /// (`[items.map.mapping]`; centres frozen by default, as eq. 10).
     pub mapping: MappingConfig,
     /// A pixel belongs to the item where its rendered alpha exceeds this …
     pub mask_alpha: f32,

@@ -7,7 +7,7 @@ use splat_core::Pose;
 
 use crate::{Error, Result};
 
-/// RANSAC options (TOML `[items.ransac]`).
+/// RANSAC options (TOML `[items.map.ransac]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RansacConfig {
