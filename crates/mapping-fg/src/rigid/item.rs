@@ -12,6 +12,7 @@ use splat_core::{
 use tracking::{CameraTracker, TrackingConfig};
 
 use super::anchors::{self, Anchor};
+use super::coverage;
 use super::icp::{IcpConfig, align_to_depth};
 use super::matches::moving_with;
 use super::motion::inliers;
@@ -397,8 +398,9 @@ impl ItemMap {
     }
 
     /// One step t → t+1 given the item's pixels `mask` in frame t:
-    /// 1. new surface in frame t (its new-observation mask within `mask`) gets anchors (all
-    ///    of `mask` gets new anchors when too few are left);
+    /// 1. new surface in frame t (within `mask`, its new-observation mask and the pixels no
+    ///    centre of the item lies on) gets anchors (all of `mask` gets new anchors when too
+    ///    few are left);
     /// 2. the anchors move to t+1 with the flow and `world_from_item` at t+1 is their SVD fit
     ///    in RANSAC (outlier anchors dropped), or the item is missed (also when the fit moves
     ///    it faster than `max_speed_m_s`);
@@ -442,8 +444,16 @@ impl ItemMap {
                 &before,
                 &cfg.mapping.densify,
             )?;
+            // The render's test misses the faces a small item turns to the camera; the pixels
+            // no centre lies on (as the ICP pairs them) are new surface too.
+            let bare = coverage::bare_surface(
+                &self.map.cloud.means,
+                &window.frame(f0),
+                &before.inverse(),
+                cfg.icp.max_depth_gap_m,
+            );
             let new_surface = window.paste(
-                &intersect(&new_surface, &window.crop(mask)),
+                &intersect(&union(&new_surface, &bare), &window.crop(mask)),
                 k.width,
                 k.height,
             );
@@ -649,6 +659,18 @@ fn render_mask(
         })
         .collect();
     Ok(Image::from_vec(w, h, data)?)
+}
+
+/// The pixels set in either mask.
+fn union(a: &Mask, b: &Mask) -> Mask {
+    let (w, h) = a.size();
+    let data = a
+        .as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .map(|(&a, &b)| a || b)
+        .collect();
+    Image::from_vec(w, h, data).expect("same size")
 }
 
 /// The pixels set in both masks.

@@ -3,6 +3,7 @@
 //! items.
 
 mod anchors;
+mod coverage;
 mod icp;
 mod item;
 mod items;
