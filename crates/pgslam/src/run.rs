@@ -189,6 +189,23 @@ pub struct StageMs {
     pub humans: f64,
 }
 
+impl StageMs {
+    /// Each stage's mean over `frames` processed frames; `None` when none was processed.
+    pub fn per_frame(&self, frames: usize) -> Option<Self> {
+        let n = frames as f64;
+        (frames > 0).then(|| Self {
+            io: self.io / n,
+            tracking: self.tracking / n,
+            detection: self.detection / n,
+            masks: self.masks / n,
+            mapping: self.mapping / n,
+            flow: self.flow / n,
+            items: self.items / n,
+            humans: self.humans / n,
+        })
+    }
+}
+
 /// One processed frame's time per stage (`stages.svg`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct FrameStages {
@@ -324,8 +341,12 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Frames per second.
     pub fps: f64,
-    /// Time per stage.
+    /// Time per stage, summed over the run.
     pub stage_ms: StageMs,
+    /// Time per stage and processed frame (`stage_ms` over `frames_done`), as papers report
+    /// it; `None` before the first frame.
+    #[serde(default)]
+    pub stage_ms_per_frame: Option<StageMs>,
     /// Peak resident memory (Linux), MiB.
     pub peak_rss_mib: Option<f64>,
     /// Gaussians in the background map.
@@ -736,6 +757,16 @@ impl Tally {
 
     /// The summary so far, without the figures that need the finished run (ATE, PSNR).
     fn summary(&self, pipeline: &Pipeline, status: RunStatus) -> RunSummary {
+        let stage_ms = StageMs {
+            io: self.io_ms,
+            tracking: pipeline.times.tracking_ms,
+            detection: pipeline.times.detection_ms,
+            masks: pipeline.times.masks_ms,
+            mapping: pipeline.times.mapping_ms,
+            flow: pipeline.times.flow_ms,
+            items: pipeline.times.items_ms,
+            humans: pipeline.times.humans_ms,
+        };
         let wall_s = self.wall_s();
         RunSummary {
             status,
@@ -749,16 +780,8 @@ impl Tally {
             tracking_failures: self.failures,
             wall_s,
             fps: self.done as f64 / wall_s.max(1e-9),
-            stage_ms: StageMs {
-                io: self.io_ms,
-                tracking: pipeline.times.tracking_ms,
-                detection: pipeline.times.detection_ms,
-                masks: pipeline.times.masks_ms,
-                mapping: pipeline.times.mapping_ms,
-                flow: pipeline.times.flow_ms,
-                items: pipeline.times.items_ms,
-                humans: pipeline.times.humans_ms,
-            },
+            stage_ms,
+            stage_ms_per_frame: stage_ms.per_frame(self.done),
             items: pipeline.items().len(),
             humans: humans_summary(pipeline),
             peak_rss_mib: peak_rss_mib(),
@@ -816,5 +839,29 @@ mod tests {
         assert_eq!(ATE_CONVENTION.association, eval::Association::Tum);
         assert_eq!(ATE_CONVENTION.alignment, eval::AlignmentMode::Se3);
         assert!((ATE_CONVENTION.max_difference_s - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_time_per_frame_is_each_stages_sum_over_the_frames_done() {
+        let sum = StageMs {
+            io: 4.0,
+            tracking: 40.0,
+            detection: 8.0,
+            masks: 12.0,
+            mapping: 20.0,
+            flow: 2.0,
+            items: 6.0,
+            humans: 10.0,
+        };
+        let per = sum.per_frame(4).unwrap();
+        assert_eq!(
+            [per.io, per.tracking, per.detection, per.masks],
+            [1.0, 10.0, 2.0, 3.0]
+        );
+        assert_eq!(
+            [per.mapping, per.flow, per.items, per.humans],
+            [5.0, 0.5, 1.5, 2.5]
+        );
+        assert_eq!(sum.per_frame(0), None, "no frame, no mean");
     }
 }

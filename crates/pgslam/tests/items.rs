@@ -64,6 +64,11 @@ fn a_moving_box_is_followed_and_written_to_objects() {
     let run = pgslam::run(pipeline, &seq, &opts, &mut |_| ControlFlow::Continue(())).unwrap();
     assert!(run.summary.items >= 1, "{} items", run.summary.items);
     assert!(run.summary.stage_ms.items > 0.0);
+    let per_frame = run
+        .summary
+        .stage_ms_per_frame
+        .expect("frames were processed");
+    assert!(per_frame.items > 0.0 && per_frame.items < run.summary.stage_ms.items);
     let opts = AteOptions {
         alignment: AlignmentMode::Se3,
         association: Association::Nearest,
