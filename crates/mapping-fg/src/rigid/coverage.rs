@@ -5,7 +5,7 @@
 //! faces it turns to the camera: its faces turned away, and the few Gaussians of a new face
 //! grown over it, render within a few per cent of the observed depth (10 % of 2.6 m is more
 //! than the synthetic box). The face then keeps few Gaussians, and the ICP against the depth
-//! holds on to few centres there (docs/items.md, "Where the box's 1 cm slide comes from").
+//! holds on to few centres there (docs/items.md, "Where the box's 1 cm slide came from").
 
 use splat_core::{Frame, Image, Mask, Pose};
 

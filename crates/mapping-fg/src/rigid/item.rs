@@ -437,10 +437,11 @@ impl ItemMap {
         let window = Window::around_mask(mask);
         let mut fresh = None;
         if let Some(window) = &window {
+            let view = window.frame(f0);
             let new_surface = densify::new_observation_mask(
                 raster,
                 &self.map.cloud,
-                &window.frame(f0),
+                &view,
                 &before,
                 &cfg.mapping.densify,
             )?;
@@ -448,12 +449,15 @@ impl ItemMap {
             // no centre lies on (as the ICP pairs them) are new surface too.
             let bare = coverage::bare_surface(
                 &self.map.cloud.means,
-                &window.frame(f0),
+                &view,
                 &before.inverse(),
                 cfg.icp.max_depth_gap_m,
             );
             let new_surface = window.paste(
-                &intersect(&union(&new_surface, &bare), &window.crop(mask)),
+                &intersect(
+                    &combine(&new_surface, &bare, |a, b| a || b),
+                    &window.crop(mask),
+                ),
                 k.width,
                 k.height,
             );
@@ -467,7 +471,7 @@ impl ItemMap {
             };
             let seeded = anchors::seed(f0, seeds, &before, cfg.match_stride);
             self.anchors.extend(seeded);
-            fresh = Some(new_surface);
+            fresh = Some((new_surface, view));
         }
         let Some(motion) = self.follow_anchors(views, flow, cfg) else {
             return Ok(self.missed());
@@ -505,7 +509,7 @@ impl ItemMap {
         if moved > cfg.max_speed_m_s * dt {
             return Ok(self.missed());
         }
-        if let (Some(window), Some(fresh)) = (window, fresh) {
+        if let (Some(window), Some((fresh, f0))) = (window, fresh) {
             // Only new surface that moves with the item gets Gaussians: the segmentation's
             // mask also takes in what touches the item in depth (a hand, the floor, a patch
             // with wrong flow), and an item that grew over it would move it along.
@@ -516,7 +520,6 @@ impl ItemMap {
                 (&delta, cfg.ransac.inlier_m),
                 cfg.min_confidence,
             )?;
-            let f0 = window.frame(f0);
             self.map
                 .add_gaussians(&f0, &before, &window.crop(&moving), &cfg.mapping);
             let out = self.render(raster, f0.intrinsics, &before)?;
@@ -661,26 +664,19 @@ fn render_mask(
     Ok(Image::from_vec(w, h, data)?)
 }
 
-/// The pixels set in either mask.
-fn union(a: &Mask, b: &Mask) -> Mask {
-    let (w, h) = a.size();
-    let data = a
-        .as_slice()
-        .iter()
-        .zip(b.as_slice())
-        .map(|(&a, &b)| a || b)
-        .collect();
-    Image::from_vec(w, h, data).expect("same size")
-}
-
 /// The pixels set in both masks.
 pub(super) fn intersect(a: &Mask, b: &Mask) -> Mask {
+    combine(a, b, |a, b| a && b)
+}
+
+/// `op` of the two masks, pixel by pixel.
+fn combine(a: &Mask, b: &Mask, op: fn(bool, bool) -> bool) -> Mask {
     let (w, h) = a.size();
     let data = a
         .as_slice()
         .iter()
         .zip(b.as_slice())
-        .map(|(&a, &b)| a && b)
+        .map(|(&a, &b)| op(a, b))
         .collect();
     Image::from_vec(w, h, data).expect("same size")
 }
