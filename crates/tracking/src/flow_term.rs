@@ -25,12 +25,13 @@ use rayon::prelude::*;
 
 use crate::align::{HUBER_K, LevelPair, NormalEquations, ResidualTerm, huber, merge_split};
 
-/// One pixel's constraint: its Gaussians (centres in the model camera frame, normalised
-/// weights), where their blend projected in frame `t`, and the observed flow.
+/// One pixel's constraint: its Gaussians (entries of [`FlowTerm::centres`] with normalised
+/// weights, `members[start..end]` of the term), where their blend projected in frame `t`, and
+/// the observed flow.
 #[derive(Clone, Debug, PartialEq)]
 struct Sample {
     pixel: [u32; 2],
-    centres: Vec<(DVec3, f64)>,
+    members: std::ops::Range<usize>,
     base: DVec2,
     observed: DVec2,
     /// The object tag of the Gaussian with the largest weight (`NO_TAG`: background): the
@@ -38,10 +39,27 @@ struct Sample {
     object: u32,
 }
 
+/// A Gaussian's centre as the samples of one object tag see it: in the model camera frame,
+/// moved by the pose of that tag's samples. Why shared: a Gaussian covers many pixels, so
+/// projecting each centre once per evaluation, rather than once per pixel it blends into,
+/// does a fraction of the work (docs/tracking.md, "The flow term's cost").
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Centre {
+    point: DVec3,
+    object: u32,
+}
+
+/// A centre projected at the sought pose, with the Jacobian of its image point (u, v) in the
+/// pose's left perturbation; `None` behind the camera.
+type Projected = Option<(DVec2, [f64; 6], [f64; 6])>;
+
 /// The flow constraint of one frame pair, as a residual term of the stage-1 alignment.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlowTerm {
     samples: Vec<Sample>,
+    centres: Vec<Centre>,
+    /// (index into `centres`, normalised weight) of every sample, sample after sample.
+    members: Vec<(usize, f64)>,
     intrinsics: Intrinsics,
     /// Weight of the flow residuals against λ_P/λ_D's.
     pub weight: f64,
@@ -83,6 +101,9 @@ impl FlowTerm {
         let prev_from_world = previous.pose.inverse();
         let model_from_world = model.inverse();
         let mut samples = Vec::new();
+        let mut centres = Vec::new();
+        let mut members = Vec::new();
+        let mut entry: std::collections::HashMap<(u32, u32), usize> = Default::default();
         for y in (0..k.height).step_by(stride.max(1) as usize) {
             for x in (0..k.width).step_by(stride.max(1) as usize) {
                 let Some(f) = observed(x, y) else { continue };
@@ -96,7 +117,7 @@ impl FlowTerm {
                     .max_by(|a, b| a.1.total_cmp(&b.1))
                     .map_or(NO_TAG, |&(id, _)| previous.cloud.object_ids[id as usize]);
                 let mut base = DVec2::ZERO;
-                let mut centres = Vec::with_capacity(weights.len());
+                let start = members.len();
                 let mut known = true;
                 for &(id, w) in &weights {
                     let mu = previous.cloud.means[id as usize].as_dvec3();
@@ -114,14 +135,24 @@ impl FlowTerm {
                         continue;
                     }
                     base += w * project(&k, c_prev);
-                    centres.push((model_from_world.transform_point(next), w));
+                    let index = *entry.entry((id, object)).or_insert_with(|| {
+                        centres.push(Centre {
+                            point: model_from_world.transform_point(next),
+                            object,
+                        });
+                        centres.len() - 1
+                    });
+                    members.push((index, w));
                 }
                 if !known {
+                    // Its entries stay: another sample may share them, and unused ones cost
+                    // one projection each.
+                    members.truncate(start);
                     continue;
                 }
                 samples.push(Sample {
                     pixel: [x, y],
-                    centres,
+                    members: start..members.len(),
                     base,
                     observed: DVec2::new(f64::from(f[0]), f64::from(f[1])),
                     object,
@@ -130,6 +161,8 @@ impl FlowTerm {
         }
         Self {
             samples,
+            centres,
+            members,
             intrinsics: k,
             weight,
             sigma_px,
@@ -153,10 +186,12 @@ impl FlowTerm {
         self.samples
             .iter()
             .map(|s| {
-                let q: DVec2 = s
-                    .centres
+                let q: DVec2 = self.members[s.members.clone()]
                     .iter()
-                    .map(|&(c, w)| w * project(&self.intrinsics, obs_from_model.transform_point(c)))
+                    .map(|&(i, w)| {
+                        let c = self.centres[i].point;
+                        w * project(&self.intrinsics, obs_from_model.transform_point(c))
+                    })
                     .sum();
                 q - s.base
             })
@@ -185,45 +220,55 @@ impl ResidualTerm for FlowTerm {
             .map(|m| (m.inverse(), m.rotation_matrix()))
             .collect();
         let (fx, fy) = (f64::from(self.intrinsics.fx), f64::from(self.intrinsics.fy));
+        let index_of = |object: u32| {
+            (object as usize)
+                .checked_add(1)
+                .filter(|&i| i < seen.len())
+                .unwrap_or(0)
+        };
+        let projected: Vec<Projected> = self
+            .centres
+            .par_iter()
+            .map(|centre| {
+                let (obs_from_model, r) = seen[index_of(centre.object)];
+                let c = centre.point;
+                let p = obs_from_model.transform_point(c);
+                if p.z <= 1e-3 {
+                    return None;
+                }
+                // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c
+                // ≈ M⁻¹ (c − δ_ρ − δ_φ × c), so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
+                let iz = 1.0 / p.z;
+                let du = DVec3::new(fx * iz, 0.0, -fx * p.x * iz * iz);
+                let dv = DVec3::new(0.0, fy * iz, -fy * p.y * iz * iz);
+                let row = |grad: DVec3| {
+                    // grad·Rᵀ = (R grad)ᵀ; grad·Rᵀ[c]× v = ((R grad) × c)·v.
+                    let g = r * grad;
+                    let rot = g.cross(c);
+                    [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z]
+                };
+                Some((project(&self.intrinsics, p), row(du), row(dv)))
+            })
+            .collect();
         let empty = vec![NormalEquations::default(); seen.len()];
         let parts: Vec<Vec<NormalEquations>> = self
             .samples
             .par_chunks(256)
             .map(|chunk| {
                 let mut eqs = empty.clone();
-                for s in chunk {
-                    let index = (s.object as usize)
-                        .checked_add(1)
-                        .filter(|&i| i < seen.len())
-                        .unwrap_or(0);
-                    let (obs_from_model, r) = seen[index];
-                    let eq = &mut eqs[index];
+                'sample: for s in chunk {
+                    let eq = &mut eqs[index_of(s.object)];
                     let (mut q, mut ju, mut jv) = (DVec2::ZERO, [0.0; 6], [0.0; 6]);
-                    let mut visible = true;
-                    for &(c, w) in &s.centres {
-                        let p = obs_from_model.transform_point(c);
-                        if p.z <= 1e-3 {
-                            visible = false;
-                            break;
-                        }
-                        q += w * project(&self.intrinsics, p);
-                        // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c
-                        // ≈ M⁻¹ (c − δ_ρ − δ_φ × c), so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
-                        let iz = 1.0 / p.z;
-                        let du = DVec3::new(fx * iz, 0.0, -fx * p.x * iz * iz);
-                        let dv = DVec3::new(0.0, fy * iz, -fy * p.y * iz * iz);
-                        for (row, grad) in [(&mut ju, du), (&mut jv, dv)] {
-                            // grad·Rᵀ = (R grad)ᵀ; grad·Rᵀ[c]× v = ((R grad) × c)·v.
-                            let g = r * grad;
-                            let rot = g.cross(c);
-                            let d = [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z];
+                    for &(i, w) in &self.members[s.members.clone()] {
+                        let Some((qc, du, dv)) = &projected[i] else {
+                            continue 'sample;
+                        };
+                        q += w * *qc;
+                        for (row, d) in [(&mut ju, du), (&mut jv, dv)] {
                             for (a, b) in row.iter_mut().zip(d) {
                                 *a += w * b;
                             }
                         }
-                    }
-                    if !visible {
-                        continue;
                     }
                     let r = (q - s.base - s.observed) / self.sigma_px;
                     for (j, r) in [(ju, r.x), (jv, r.y)] {
