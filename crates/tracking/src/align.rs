@@ -36,10 +36,13 @@ pub struct NormalEquations {
 impl NormalEquations {
     pub(crate) fn add(&mut self, j: &[f64; 6], r: f64, w: f64) {
         self.inliers += usize::from(r.abs() <= HUBER_K);
+        // The whole square rather than the upper triangle that is read: a loop of fixed
+        // length vectorises, and it is the innermost work of every residual.
         for a in 0..6 {
-            self.g[a] += w * j[a] * r;
-            for b in a..6 {
-                self.h[a][b] += w * j[a] * j[b];
+            let wj = w * j[a];
+            self.g[a] += wj * r;
+            for b in 0..6 {
+                self.h[a][b] += wj * j[b];
             }
         }
         self.count += 1;
