@@ -8,7 +8,12 @@ use faer::linalg::solvers::Solve;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::nearest::{VertexGrid, nearest_by_scan};
 use crate::{BodyModel, BodyPose, Error, Result};
+
+/// Vertices per cell of the association's grid (the answer does not depend on it; the speed
+/// does).
+const VERTICES_PER_CELL: usize = 4;
 
 /// A 3-D observation of one joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -206,17 +211,15 @@ impl Problem<'_> {
         }
         let posed = self.model.pose(&self.layout.unpack(x, &self.init.betas))?;
         let normals = vertex_normals(&posed.vertices, &self.model.faces);
+        let grid = VertexGrid::new(&posed.vertices, VERTICES_PER_CELL);
         Ok(self
             .cloud
             .par_iter()
             .map(|p| {
-                let (mut best, mut d) = (0usize, f64::INFINITY);
-                for (i, v) in posed.vertices.iter().enumerate() {
-                    let e = v.distance_squared(*p);
-                    if e < d {
-                        (best, d) = (i, e);
-                    }
-                }
+                let best = match &grid {
+                    Some(g) => g.nearest(*p).0,
+                    None => nearest_by_scan(&posed.vertices, *p),
+                };
                 (best as u32, normals[best])
             })
             .collect())

@@ -32,6 +32,7 @@ pub mod fit;
 pub mod landmarks;
 mod lbs;
 mod model;
+mod nearest;
 pub mod npy;
 pub mod obj;
 mod open_body;
