@@ -10,9 +10,9 @@ use super::mlp::MlpConfig;
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
     /// Map the people that the person detector or the precomputed masks find. Off by
-    /// default: it does not feed tracking yet (stage 2 is to come), costs about 0.2 s per
-    /// person and frame on 2 cores, and its root trajectories are still 10–16 cm off on the
-    /// synthetic `walking_human` (docs/humans.md).
+    /// default: it costs about a quarter of a second per person and frame on 2 cores
+    /// (docs/humans.md), and on the Bonn `crowd` slice stage 2 with the humans does not
+    /// track the camera better than the people masked out (docs/tracking.md, "Ablations").
     pub enabled: bool,
     /// A person instance of fewer pixels with depth begins no human and updates none.
     pub min_pixels: usize,
