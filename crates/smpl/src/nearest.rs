@@ -2,8 +2,8 @@
 //!
 //! The fit associates each of its depth points with the nearest posed vertex every
 //! iteration. Scanning all vertices (5.6k on the open body, 6.9k on SMPL) for each of the
-//! 500 points was a tenth of a human's update; the grid visits the few cells around a
-//! point. The answer is the scan's: the nearest vertex, the smallest index among equally
+//! 500 points took about 6 % of a whole run with the humans on (docs/humans.md); the grid
+//! visits the few cells around a point. The answer is the scan's: the nearest vertex, the smallest index among equally
 //! near ones, compared on the same squared distances.
 
 use glam::DVec3;
@@ -26,7 +26,8 @@ pub(crate) struct VertexGrid<'a> {
 
 impl<'a> VertexGrid<'a> {
     /// The grid over `vertices` with about `per_cell` of them per occupied cell; `None`
-    /// when a vertex is not finite or there are none (the caller scans instead).
+    /// when a vertex is not finite, their spread overflows, or there are none (the caller
+    /// scans instead).
     pub(crate) fn new(vertices: &'a [DVec3], per_cell: usize) -> Option<Self> {
         if vertices.is_empty() || !vertices.iter().all(|v| v.is_finite()) {
             return None;
@@ -34,6 +35,9 @@ impl<'a> VertexGrid<'a> {
         let lo = vertices.iter().fold(DVec3::INFINITY, |a, v| a.min(*v));
         let hi = vertices.iter().fold(DVec3::NEG_INFINITY, |a, v| a.max(*v));
         let extent = (hi - lo).max(DVec3::splat(1e-6));
+        if !extent.is_finite() {
+            return None;
+        }
         // Cells for a box of that volume holding `per_cell` vertices each if they filled it;
         // a surface fills fewer, so its occupied cells hold more, which is what a query's
         // 3×3×3 neighbourhood wants.
@@ -216,8 +220,21 @@ mod tests {
     }
 
     #[test]
-    fn no_grid_over_non_finite_or_no_vertices() {
+    fn no_grid_over_non_finite_overflowing_or_no_vertices() {
         assert!(VertexGrid::new(&[], 8).is_none());
         assert!(VertexGrid::new(&[DVec3::ZERO, DVec3::NAN], 8).is_none());
+        let far = [DVec3::splat(-1e308), DVec3::splat(1e308)];
+        assert!(VertexGrid::new(&far, 8).is_none());
+    }
+
+    #[test]
+    fn a_query_that_is_not_finite_gets_the_scans_answer() {
+        let vertices: Vec<DVec3> = (0..50)
+            .map(|i| DVec3::new(i as f64 * 0.01, 0.0, 0.0))
+            .collect();
+        let grid = VertexGrid::new(&vertices, 4).unwrap();
+        for p in [DVec3::NAN, DVec3::new(0.1, f64::INFINITY, 0.0)] {
+            assert_eq!(grid.nearest(p).0, nearest_by_scan(&vertices, p), "at {p}");
+        }
     }
 }
