@@ -8,6 +8,7 @@ use faer::linalg::solvers::Solve;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::jacobian::PoseDerivatives;
 use crate::nearest::{VertexGrid, nearest_by_scan};
 use crate::{BodyModel, BodyPose, Error, Result};
 
@@ -74,7 +75,7 @@ pub struct Fit {
     pub iterations: usize,
 }
 
-/// Parameter vector ↔ pose.
+/// Parameter vector ↔ pose, in the order [`PoseDerivatives`] differentiates.
 #[derive(Clone, Copy)]
 struct Layout {
     joints: usize,
@@ -255,6 +256,54 @@ impl Problem<'_> {
         Ok(r)
     }
 
+    /// ∂r/∂x of [`Self::residuals`] at `x`, row by row in the same order.
+    fn jacobian(&self, x: &[f64], pairs: &[(u32, DVec3)]) -> Result<Mat<f64>> {
+        let cfg = self.cfg;
+        let pose = self.layout.unpack(x, &self.init.betas);
+        let kin = self.model.kinematics(&pose)?;
+        let d = PoseDerivatives::new(self.model, &pose, &kin, self.layout.betas);
+        let n = x.len();
+        debug_assert_eq!(d.len(), n);
+        let body = 6 + 3 * (self.layout.joints - 1);
+        let priors = (body - 6) + self.prev.as_ref().map_or(0, |_| body) + (n - body);
+        let rows = 3 * self.keypoints.len() + self.cloud.len() + priors;
+        let mut jac = Mat::<f64>::zeros(rows, n);
+        let mut dx = vec![DVec3::ZERO; n];
+        let mut row = 0;
+        for k in self.keypoints {
+            let s = k.weight.sqrt();
+            d.joint(k.joint, &mut dx);
+            for (c, v) in dx.iter().enumerate() {
+                for a in 0..3 {
+                    jac[(row + a, c)] = s * v[a];
+                }
+            }
+            row += 3;
+        }
+        let s = cfg.point_weight.sqrt();
+        for (i, normal) in pairs {
+            let i = *i as usize;
+            d.vertex(i, self.model.rest_vertex(i, &pose.betas, &kin), &mut dx);
+            for (c, v) in dx.iter().enumerate() {
+                jac[(row, c)] = s * normal.dot(*v);
+            }
+            row += 1;
+        }
+        // The priors are linear: one constant per row.
+        let mut diagonal = |columns: std::ops::Range<usize>, weight: f64| {
+            for c in columns {
+                jac[(row, c)] = weight.sqrt();
+                row += 1;
+            }
+        };
+        diagonal(6..body, cfg.pose_prior);
+        if self.prev.is_some() {
+            diagonal(0..body, cfg.temporal);
+        }
+        diagonal(body..n, cfg.shape_prior);
+        Ok(jac)
+    }
+
     /// One Levenberg–Marquardt iteration from `x` with damping `mu`; returns whether it moved.
     fn lm_step(&self, x: &mut Vec<f64>, mu: &mut f64) -> Result<bool> {
         let cost = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
@@ -262,25 +311,7 @@ impl Problem<'_> {
         let pairs = self.associate(x)?;
         let r0 = self.residuals(x, &pairs)?;
         let c0 = cost(&r0);
-        // Central-difference Jacobian: the model is cheap per joint and per sampled vertex.
-        let eps = 1e-6;
-        // The columns are independent: in parallel.
-        let columns: Vec<Vec<f64>> = (0..n)
-            .into_par_iter()
-            .map(|c| {
-                let mut xp = x.clone();
-                xp[c] += eps;
-                let rp = self.residuals(&xp, &pairs)?;
-                xp[c] -= 2.0 * eps;
-                let rm = self.residuals(&xp, &pairs)?;
-                Ok(rp
-                    .iter()
-                    .zip(&rm)
-                    .map(|(a, b)| (a - b) / (2.0 * eps))
-                    .collect())
-            })
-            .collect::<Result<_>>()?;
-        let jac = Mat::<f64>::from_fn(r0.len(), n, |row, c| columns[c][row]);
+        let jac = self.jacobian(x, &pairs)?;
         let jt = jac.transpose();
         let h = jt * &jac;
         let mut g = Mat::<f64>::zeros(n, 1);
@@ -339,5 +370,96 @@ impl Problem<'_> {
             point_rmse_m,
             iterations,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::open_body;
+
+    /// OpenBody with pose blend shapes added (it has none), so that every term of the
+    /// derivatives is exercised.
+    fn body_with_pose_blend_shapes() -> BodyModel {
+        let mut m = open_body();
+        let mut rng = fastrand::Rng::with_seed(3);
+        let n = m.n_vertices() * 3 * 9 * (m.n_joints() - 1);
+        m.pose_dirs = (0..n).map(|_| 0.02 * (rng.f64() - 0.5)).collect();
+        m.validate().expect("a valid model");
+        m
+    }
+
+    fn pose(model: &BodyModel, seed: u64, max: f64) -> BodyPose {
+        let mut rng = fastrand::Rng::with_seed(seed);
+        let mut v = || DVec3::new(rng.f64() - 0.5, rng.f64() - 0.5, rng.f64() - 0.5) * 2.0;
+        BodyPose {
+            betas: vec![0.3, -0.2],
+            body_pose: (1..model.n_joints()).map(|_| v() * max).collect(),
+            global_orient: v() * 1.5,
+            transl: DVec3::new(0.2, -0.1, 2.5),
+        }
+    }
+
+    #[test]
+    fn the_jacobian_matches_central_differences_of_the_residuals() {
+        let cases = [
+            (open_body(), false, 0.0),
+            (open_body(), true, 0.6),
+            (body_with_pose_blend_shapes(), true, 0.6),
+            (body_with_pose_blend_shapes(), false, 1.2),
+        ];
+        for (case, (model, fit_betas, max)) in cases.iter().enumerate() {
+            let at = pose(model, 10 + case as u64, *max);
+            let observed = model
+                .pose(&pose(model, 20 + case as u64, 0.3))
+                .expect("poses");
+            let keypoints: Vec<Keypoint> = [0, 4, 15, 20, 23]
+                .iter()
+                .map(|&joint| Keypoint {
+                    joint,
+                    position: observed.joints[joint],
+                    weight: 0.5 + joint as f64 * 0.1,
+                })
+                .collect();
+            let cfg = FitConfig {
+                fit_betas: *fit_betas,
+                temporal: 0.3,
+                point_weight: 2.0,
+                point_samples: 200,
+                ..FitConfig::default()
+            };
+            let layout = Layout {
+                joints: model.n_joints(),
+                betas: if *fit_betas { model.n_betas } else { 0 },
+            };
+            let previous = pose(model, 30, 0.2);
+            let problem = Problem {
+                model,
+                layout,
+                keypoints: &keypoints,
+                cloud: observed.vertices.iter().step_by(28).copied().collect(),
+                init: &at,
+                prev: Some(layout.pack(&previous)),
+                cfg: &cfg,
+            };
+            let x = layout.pack(&at);
+            let pairs = problem.associate(&x).expect("associates");
+            let analytic = problem.jacobian(&x, &pairs).expect("differentiates");
+            let eps = 1e-6;
+            let mut worst = 0.0f64;
+            for c in 0..x.len() {
+                let mut xp = x.clone();
+                xp[c] += eps;
+                let rp = problem.residuals(&xp, &pairs).expect("residuals");
+                xp[c] -= 2.0 * eps;
+                let rm = problem.residuals(&xp, &pairs).expect("residuals");
+                assert_eq!(rp.len(), analytic.nrows());
+                for (row, (a, b)) in rp.iter().zip(&rm).enumerate() {
+                    let fd = (a - b) / (2.0 * eps);
+                    worst = worst.max((analytic[(row, c)] - fd).abs());
+                }
+            }
+            assert!(worst < 1e-7, "case {case}: worst difference {worst:e}");
+        }
     }
 }

@@ -54,7 +54,20 @@ pub(crate) struct Kinematics {
     features: Vec<f64>,
     rest_joints: Vec<DVec3>,
     joint_transforms: Vec<DAffine3>,
-    skinning: Vec<DAffine3>,
+    /// A_k of each joint.
+    pub(crate) skinning: Vec<DAffine3>,
+}
+
+impl Kinematics {
+    /// World rotation Q_k of joint `k`'s frame.
+    pub(crate) fn rotation(&self, k: usize) -> DMat3 {
+        self.joint_transforms[k].matrix3
+    }
+
+    /// Posed position P_k of joint `k`.
+    pub(crate) fn position(&self, k: usize) -> DVec3 {
+        self.joint_transforms[k].translation
+    }
 }
 
 impl BodyModel {
@@ -84,18 +97,21 @@ impl BodyModel {
     }
 
     fn shaped_vertex(&self, i: usize, betas: &[f64]) -> DVec3 {
-        let b = self.n_betas;
         let mut p = self.template[i];
         for (k, beta) in betas.iter().enumerate() {
-            let o = i * 3 * b + k;
-            p += *beta
-                * DVec3::new(
-                    self.shape_dirs[o],
-                    self.shape_dirs[o + b],
-                    self.shape_dirs[o + 2 * b],
-                );
+            p += *beta * self.shape_direction(i, k);
         }
         p
+    }
+
+    /// Shape direction `b` of vertex `i` (∂ṽ_i/∂β_b).
+    pub(crate) fn shape_direction(&self, i: usize, b: usize) -> DVec3 {
+        let (n, o) = (self.n_betas, i * 3 * self.n_betas + b);
+        DVec3::new(
+            self.shape_dirs[o],
+            self.shape_dirs[o + n],
+            self.shape_dirs[o + 2 * n],
+        )
     }
 
     /// Joint positions regressed from vertices.
@@ -173,7 +189,7 @@ impl BodyModel {
     }
 
     /// Vertex `i` before skinning: shaped, plus the pose blend shapes.
-    fn rest_vertex(&self, i: usize, betas: &[f64], kin: &Kinematics) -> DVec3 {
+    pub(crate) fn rest_vertex(&self, i: usize, betas: &[f64], kin: &Kinematics) -> DVec3 {
         let p = kin.features.len();
         let mut v = self.shaped_vertex(i, betas);
         if self.pose_dirs.is_empty() {

@@ -29,6 +29,7 @@
 mod error;
 mod facets;
 pub mod fit;
+mod jacobian;
 pub mod landmarks;
 mod lbs;
 mod model;
