@@ -13,7 +13,7 @@ use glam::{DVec3, Vec2};
 use rayon::prelude::*;
 use splat_core::gaussians::NO_TAG;
 use splat_core::loss::AppearanceWeights;
-use splat_core::{Image, Pose, Twist};
+use splat_core::{Image, Pose};
 
 use crate::objects::{self, ObjectPrior};
 use crate::pyramid::{Bilinear, Level};
@@ -255,7 +255,11 @@ impl ResidualTerm for PhotometricDepthTerm {
 pub struct SolverConfig {
     /// Iteration cap per pyramid level (a safeguard; convergence usually stops first).
     pub max_iterations: usize,
-    /// Stop when the update's translation (m) and rotation (rad) norms are both below this.
+    /// A level stops when the camera update's translation (m) and rotation (rad) norms are both
+    /// below this. The objects' corrections of [`align_with_objects`] are not waited for: they
+    /// are nuisance unknowns that let the foreground's pixels count without their map errors
+    /// pulling the camera, and with a human in view they kept moving by 10⁻⁴–10⁻³ for 15–20
+    /// more iterations per level after the camera had stopped (docs/tracking.md).
     pub min_update: f64,
 }
 
@@ -302,7 +306,8 @@ pub fn align(
 
 /// [`align`] with the foreground objects `labels` marks (per level, finest first) as
 /// unknowns of the solve beside the camera, each held at where its map put it by `prior`
-/// ([`crate::objects`]); returns the alignment and each object's correction.
+/// ([`crate::objects`]); returns the alignment and each object's correction, as far as it got
+/// when the camera's steps stopped ([`SolverConfig::min_update`]).
 pub fn align_with_objects(
     observed: &[Level],
     model: &[Level],
@@ -366,10 +371,7 @@ pub fn align_with_objects(
                 objects = moved;
                 eqs = next;
                 mu = (mu * 0.3).max(1e-7);
-                let small = |t: &Twist| {
-                    t.rho.length() < solver.min_update && t.phi.length() < solver.min_update
-                };
-                if small(&step) && steps.iter().all(small) {
+                if step.rho.length() < solver.min_update && step.phi.length() < solver.min_update {
                     break;
                 }
             } else {

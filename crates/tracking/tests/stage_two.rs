@@ -297,8 +297,8 @@ fn stage_two_on_the_wgpu_backend_follows_the_cpu_reference() {
             d.angle_rad()
         );
         // Stage 1 sees 3 % of the view, so the renderers' rounding moves its pose by up to a
-        // fraction of a millimetre (measured: 0.6 mm and 0.24 mrad apart after stage 2 at
-        // most, 0.0002 mm at least), well below what stage 2 gains (3.7–9.2 mm).
+        // fraction of a millimetre (measured: 0.75 mm and 0.23 mrad apart after stage 2 at
+        // most, 0.0001 mm at least), well below what stage 2 gains (4.7–10.4 mm).
         assert!(eb[1].0 < eb[0].0, "wgpu: stage 2 did not gain: {eb:?}");
         assert!(
             d.translation.length() < 1e-3 && d.angle_rad() < 5e-4,
