@@ -10,7 +10,7 @@ use super::mlp::MlpConfig;
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
     /// Map the people that the person detector or the precomputed masks find. Off by
-    /// default: it costs about a quarter of a second per person and frame on 2 cores
+    /// default: it costs about 0.12–0.15 s per person and frame on 2 cores
     /// (docs/humans.md), and on the Bonn `crowd` slice stage 2 with the humans does not
     /// track the camera better than the people masked out (docs/tracking.md, "Ablations").
     pub enabled: bool,
