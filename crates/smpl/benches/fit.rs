@@ -1,6 +1,6 @@
-//! Criterion bench of the body fit as a human map's update runs it: OpenBody onto the front
-//! half of a posed body (about the point count of a person at 2.5 m in a 320×240 frame),
-//! from the previous frame's pose, 10 Levenberg–Marquardt iterations on 500 points.
+//! Criterion bench of the body fit as a human map's update runs it: OpenBody onto the vertices
+//! of the half of a posed body that faces the camera, from the previous frame's pose, 10
+//! Levenberg–Marquardt iterations on 500 of those points (an update's defaults).
 //! `cargo bench -p smpl --bench fit`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
