@@ -83,8 +83,13 @@ struct Layout {
 }
 
 impl Layout {
+    /// Index of the first β entry, one past the root's 6 and the joints' rotations.
+    fn first_beta(&self) -> usize {
+        6 + 3 * (self.joints - 1)
+    }
+
     fn len(&self) -> usize {
-        6 + 3 * (self.joints - 1) + self.betas
+        self.first_beta() + self.betas
     }
 
     fn pack(&self, p: &BodyPose) -> Vec<f64> {
@@ -103,7 +108,7 @@ impl Layout {
             transl: v(3),
             body_pose: (0..self.joints - 1).map(|k| v(6 + 3 * k)).collect(),
             betas: if self.betas > 0 {
-                x[6 + 3 * (self.joints - 1)..].to_vec()
+                x[self.first_beta()..].to_vec()
             } else {
                 fixed_betas.to_vec()
             },
@@ -242,7 +247,7 @@ impl Problem<'_> {
             let v = self.model.posed_vertex(*i as usize, &pose.betas, &kin);
             r.push(n.dot(v - *p) * s);
         }
-        let body = 6..6 + 3 * (self.layout.joints - 1);
+        let body = 6..self.layout.first_beta();
         r.extend(x[body.clone()].iter().map(|t| t * cfg.pose_prior.sqrt()));
         if let Some(prev) = &self.prev {
             r.extend(
@@ -264,7 +269,7 @@ impl Problem<'_> {
         let d = PoseDerivatives::new(self.model, &pose, &kin, self.layout.betas);
         let n = x.len();
         debug_assert_eq!(d.len(), n);
-        let body = 6 + 3 * (self.layout.joints - 1);
+        let body = self.layout.first_beta();
         let priors = (body - 6) + self.prev.as_ref().map_or(0, |_| body) + (n - body);
         let rows = 3 * self.keypoints.len() + self.cloud.len() + priors;
         let mut jac = Mat::<f64>::zeros(rows, n);

@@ -72,8 +72,8 @@ pub(crate) struct PoseDerivatives<'a> {
     d_joints: Vec<Vec<DVec3>>,
     /// Each joint followed by its ancestors up to the root.
     chains: Vec<Vec<usize>>,
-    /// Parameters per point: 6 + 3 (J − 1) + the β columns.
-    len: usize,
+    /// Column of the first β: 6 + 3 (J − 1).
+    first_beta: usize,
 }
 
 impl<'a> PoseDerivatives<'a> {
@@ -138,13 +138,13 @@ impl<'a> PoseDerivatives<'a> {
             d_rest_joints,
             d_joints,
             chains,
-            len: 6 + 3 * (j - 1) + betas,
+            first_beta: 6 + 3 * (j - 1),
         }
     }
 
     /// Parameters per point.
     pub(crate) fn len(&self) -> usize {
-        self.len
+        self.first_beta + self.d_joints.len()
     }
 
     /// ∂v/∂x of vertex `i`, whose rest position (shaped and pose-corrected) is `rest`, into
@@ -195,10 +195,9 @@ impl<'a> PoseDerivatives<'a> {
                 }
             }
         }
-        let first_beta = 6 + 3 * (j - 1);
         for (b, (dj, dp)) in self.d_rest_joints.iter().zip(&self.d_joints).enumerate() {
             let s = model.shape_direction(i, b);
-            out[first_beta + b] = model.weights[i]
+            out[self.first_beta + b] = model.weights[i]
                 .iter()
                 .map(|&(k, w)| {
                     let k = k as usize;
@@ -224,9 +223,8 @@ impl<'a> PoseDerivatives<'a> {
         for e in 0..3 {
             out[TRANSLATION + e][e] = 1.0;
         }
-        let first_beta = 6 + 3 * (self.model.n_joints() - 1);
         for (b, dp) in self.d_joints.iter().enumerate() {
-            out[first_beta + b] = dp[k];
+            out[self.first_beta + b] = dp[k];
         }
     }
 }
