@@ -1,6 +1,7 @@
 //! Criterion bench of the deformation network D: one forward and backward pass over a human's
 //! Gaussians (11 040 on OpenBody, one per face) at the CPU default and up to the paper's size:
-//! `cargo bench -p mapping-fg --bench mlp`.
+//! `cargo bench -p mapping-fg --bench mlp`. `encode` times the positional encoding E(μ) of
+//! the rest positions alone, which the passes include and a human map keeps between updates.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use faer::Mat;
@@ -35,6 +36,8 @@ fn mlp(c: &mut Criterion) {
             },
         );
     }
+    let net = DeformationMlp::new(&MlpConfig::default());
+    group.bench_function("encode", |b| b.iter(|| net.encode(&rest)));
     group.finish();
 }
 

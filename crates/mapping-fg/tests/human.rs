@@ -73,6 +73,47 @@ fn a_human_map_follows_a_walking_body() {
     assert_eq!(h.states.len(), 20);
 }
 
+/// A human map keeps the network's encoding of its rest positions between updates. A map
+/// restored without it (as from a checkpoint, which does not save it) must pose every state
+/// bit for bit as the map that kept it, also where the centres move (a nonzero `[humans.rates]
+/// means`), which leaves an encoding made before the move stale.
+#[test]
+fn a_human_map_poses_its_states_as_a_copy_without_its_cached_encoding_does() {
+    let scene = Scene::preset(ScenePreset::WalkingHuman, 7);
+    let k = Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).unwrap();
+    for means in [0.0, 1e-3] {
+        let cfg = HumanConfig {
+            birth_in_view: false,
+            rates: splat_core::optim::GroupRates {
+                means: Some(means),
+                ..HumanConfig::default().rates
+            },
+            ..HumanConfig::default()
+        };
+        let mut humans = Humans::default();
+        let mut raster = CpuRasterizer;
+        for i in 0..4 {
+            let (f, mask, camera, _) = frame(&scene, &k, 2.0 + i as f64 / 30.0);
+            humans
+                .update(&mut raster, &f, camera, &[(5, &mask)], &cfg)
+                .unwrap();
+        }
+        let h = &humans.humans()[0];
+        let copy: mapping_fg::HumanMap =
+            bincode::deserialize(&bincode::serialize(h).unwrap()).unwrap();
+        assert_eq!(h.states.len(), 4);
+        for s in 0..h.states.len() {
+            let kept = h.cloud_at_state(humans.body(), s).unwrap();
+            let fresh = copy.cloud_at_state(humans.body(), s).unwrap();
+            assert_eq!(kept.means, fresh.means, "means rate {means}, state {s}");
+            assert_eq!(
+                kept.rotations, fresh.rotations,
+                "means rate {means}, state {s}"
+            );
+        }
+    }
+}
+
 /// The rendered alpha a human map puts outside its person's mask, summed over the frame, at
 /// the last of `frames` frames of the walker, fitted with `silhouette_weight`.
 fn alpha_outside_mask(silhouette_weight: f64, frames: usize) -> (f64, f64) {

@@ -12,7 +12,7 @@ use splat_core::{
 
 use super::HumanConfig;
 use super::geometry::{Body, Deformation, corrected};
-use super::mlp::{Adam, DeformationMlp, POSE_FEATURES};
+use super::mlp::{Adam, DeformationMlp, Encoding, POSE_FEATURES};
 use crate::Result;
 use crate::window::Window;
 
@@ -116,6 +116,21 @@ pub struct HumanMap {
     /// Frames in a row the person was missed.
     pub missing: usize,
     last: Option<LastView>,
+    /// E(μ) of the canonical centres, with the centres it encodes. The network reads it at
+    /// every pass (the update's, and each posing at a state: the record, stage 2's views
+    /// now and at the last frame), and the centres stay put while the body places them
+    /// (`[humans.rates] means = 0`), so encoding them anew (24 sines and cosines per
+    /// Gaussian) repeated the same work four times per human and frame. Not saved: a
+    /// resumed run encodes afresh.
+    #[serde(skip)]
+    encoding: Option<RestEncoding>,
+}
+
+/// [`HumanMap`]'s cached E(μ).
+#[derive(Clone, Debug)]
+struct RestEncoding {
+    means: Vec<Vec3>,
+    encoded: Encoding,
 }
 
 /// What one photometric optimisation did.
@@ -176,6 +191,7 @@ impl HumanMap {
             standard_scale_mm: 0.0,
             missing: 0,
             last: None,
+            encoding: None,
         };
         map.colour_from(model, &pose, view)?;
         map.standard_scale_mm = mean_scale_mm(&map.body.canonical);
@@ -307,8 +323,33 @@ impl HumanMap {
     /// The network's Δμ, ΔR for the move from `from` to `to` (eq. 6).
     fn deformation(&self, model: &BodyModel, from: &BodyPose, to: &BodyPose) -> Deformation {
         let mlp = self.mlp.as_ref().expect("called with a network");
-        mlp.forward(&self.rest_means(), &pose_features(model, from, to))
+        mlp.forward_encoded(&self.encoded(mlp), &pose_features(model, from, to))
             .outputs
+    }
+
+    /// E(μ) of the canonical centres now: the cached one when it was made from them.
+    fn encoded(&self, mlp: &DeformationMlp) -> Encoding {
+        match &self.encoding {
+            Some(c) if c.means == self.body.canonical.means => c.encoded.clone(),
+            _ => mlp.encode(&self.rest_means()),
+        }
+    }
+
+    /// Encodes the canonical centres into the cache unless it holds them already.
+    fn refresh_encoding(&mut self) {
+        let Some(mlp) = &self.mlp else {
+            return;
+        };
+        if self
+            .encoding
+            .as_ref()
+            .is_none_or(|c| c.means != self.body.canonical.means)
+        {
+            self.encoding = Some(RestEncoding {
+                means: self.body.canonical.means.clone(),
+                encoded: mlp.encode(&self.rest_means()),
+            });
+        }
     }
 
     fn rest_means(&self) -> Vec<[f64; 3]> {
@@ -393,7 +434,7 @@ impl HumanMap {
         let encoded = features
             .as_ref()
             .and(self.mlp.as_ref())
-            .map(|m| m.encode(&self.rest_means()));
+            .map(|m| self.encoded(m));
         let mut root_adam = Adam::default();
         let mut loss = f64::NAN;
         for it in 0..iterations {
@@ -529,6 +570,7 @@ impl HumanMap {
         rmse: Option<f64>,
         opt: Optimized,
     ) -> Result<()> {
+        self.refresh_encoding();
         let mut pose = corrected(pose, &opt.correction);
         pose.betas.clone_from(&self.body.betas);
         let pelvis = super::geometry::pelvis(model, &pose)?;
