@@ -10,7 +10,7 @@ use super::mlp::MlpConfig;
 #[serde(deny_unknown_fields, default)]
 pub struct HumanConfig {
     /// Map the people that the person detector or the precomputed masks find. Off by
-    /// default: it costs about 0.12–0.15 s per person and frame on 2 cores
+    /// default: it costs about 0.05–0.1 s per person and frame on 2 cores
     /// (docs/humans.md), and on the Bonn `crowd` slice stage 2 with the humans does not
     /// track the camera better than the people masked out (docs/tracking.md, "Ablations").
     pub enabled: bool,
@@ -45,7 +45,9 @@ pub struct HumanConfig {
     pub per_edge: usize,
     /// Iterations of the first frame's optimisation (eq. 4).
     pub init_iterations: usize,
-    /// Iterations of the two-view update (eq. 8), alternating views t+1 and t.
+    /// Iterations of the two-view update (eq. 8), alternating views t+1 and t (3: t+1, t,
+    /// t+1). Against 6, 3 gave as good human trajectories and held-out PSNR on the synthetic
+    /// people at about two thirds of the human stage's time (docs/humans.md).
     pub iterations: usize,
     /// Appearance is optimised on every `optimize_every`-th frame of a human; the others are
     /// only fitted (1: every frame). Larger values leave frames out for a held-out PSNR.
@@ -94,7 +96,7 @@ impl Default for HumanConfig {
             pose_prior: 1e-3,
             per_edge: 1,
             init_iterations: 20,
-            iterations: 6,
+            iterations: 3,
             optimize_every: 1,
             weights: AppearanceWeights::default(),
             rates: GroupRates {
