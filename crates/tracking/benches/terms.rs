@@ -73,6 +73,10 @@ fn terms(c: &mut Criterion) {
     group.bench_function("photometric_depth", |b| {
         b.iter(|| photometric.linearize(&pair, &Pose::IDENTITY))
     });
+    // The cost alone, as the solver judges a trial step after a rejected one.
+    group.bench_function("photometric_depth_cost", |b| {
+        b.iter(|| photometric.cost_split(&pair, &Pose::IDENTITY, &[]))
+    });
     // The flow constraint with the pipeline's defaults: every 2nd pixel, top 4 contributors.
     let contributors = model.contributors.as_ref().expect("top-k requested");
     let view = PreviousView {

@@ -48,6 +48,12 @@ impl NormalEquations {
         self.count += 1;
     }
 
+    /// Counts residual `r` as [`Self::add`] does, without its Jacobian (cost-only passes).
+    pub(crate) fn count(&mut self, r: f64) {
+        self.inliers += usize::from(r.abs() <= HUBER_K);
+        self.count += 1;
+    }
+
     pub(crate) fn merge(mut self, o: &NormalEquations) -> Self {
         for a in 0..6 {
             self.g[a] += o.g[a];
@@ -87,6 +93,19 @@ pub trait ResidualTerm: Sync {
         model_from_obs: &Pose,
         objects: &[Pose],
     ) -> Vec<NormalEquations>;
+
+    /// [`Self::linearize_split`] for judging a trial step: the same `cost`, `count` and
+    /// `inliers`, bit for bit; `h` and `g` may be left zero. The solver asks for it after a
+    /// rejected step, when the next is likely rejected too and its Jacobians would go unused.
+    /// By default the whole linearisation.
+    fn cost_split(
+        &self,
+        data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
+        self.linearize_split(data, model_from_obs, objects)
+    }
 
     /// All of this term's residuals as the background's, for the left perturbation of
     /// `model_from_obs`.
@@ -164,6 +183,28 @@ impl ResidualTerm for PhotometricDepthTerm {
         model_from_obs: &Pose,
         objects: &[Pose],
     ) -> Vec<NormalEquations> {
+        self.accumulate::<true>(data, model_from_obs, objects)
+    }
+
+    fn cost_split(
+        &self,
+        data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
+        self.accumulate::<false>(data, model_from_obs, objects)
+    }
+}
+
+impl PhotometricDepthTerm {
+    /// The residuals' normal equations, or with `JACOBIANS = false` their cost and counts
+    /// alone, summed in the same order so that both give the same cost bit for bit.
+    fn accumulate<const JACOBIANS: bool>(
+        &self,
+        data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
         let obs = data.observed;
         let model = data.model;
         let ko = obs.intrinsics;
@@ -207,6 +248,16 @@ impl ResidualTerm for PhotometricDepthTerm {
                             continue;
                         };
                         let i_m = at.sample(&model.intensity);
+                        // Residuals are divided by their noise scale so that the two kinds
+                        // are commensurable and one Huber threshold (1.345σ) serves both.
+                        // Photometric: I_m(π(p)) − I_o(x).
+                        let si = self.huber_intensity;
+                        let r_i = f64::from(i_m - *obs.intensity.get(x, y)) / si;
+                        let (wi, ci) = huber(r_i, HUBER_K);
+                        // Depth: D_m(π(p)) − p_z, its noise growing with depth².
+                        let sigma = self.huber_depth_m * (p.z * p.z).max(0.25);
+                        let r_d = (f64::from(d_m) - p.z) / sigma;
+                        let (wd, cd) = huber(r_d, HUBER_K);
                         // ∂(u, v)/∂p and ∂p/∂ξ = [I | −[p]×] for the left perturbation.
                         let (fx, fy) = (f64::from(km.fx), f64::from(km.fy));
                         let iz = 1.0 / p.z;
@@ -217,28 +268,23 @@ impl ResidualTerm for PhotometricDepthTerm {
                             let rot = p.cross(grad);
                             [grad.x, grad.y, grad.z, rot.x, rot.y, rot.z]
                         };
-                        // Photometric: I_m(π(p)) − I_o(x).
-                        let gx = f64::from(at.sample(&model.grad_x));
-                        let gy = f64::from(at.sample(&model.grad_y));
-                        // Residuals are divided by their noise scale so that the two kinds
-                        // are commensurable and one Huber threshold (1.345σ) serves both.
-                        let si = self.huber_intensity;
-                        let r_i = f64::from(i_m - *obs.intensity.get(x, y)) / si;
-                        let (wi, ci) = huber(r_i, HUBER_K);
-                        eq.add(
-                            &jac((du * gx + dv * gy) / si),
-                            r_i,
-                            self.weights.lambda_p * wi,
-                        );
+                        if JACOBIANS {
+                            let gx = f64::from(at.sample(&model.grad_x));
+                            let gy = f64::from(at.sample(&model.grad_y));
+                            let gi = (du * gx + dv * gy) / si;
+                            eq.add(&jac(gi), r_i, self.weights.lambda_p * wi);
+                        } else {
+                            eq.count(r_i);
+                        }
                         eq.cost += self.weights.lambda_p * ci;
-                        // Depth: D_m(π(p)) − p_z, its noise growing with depth².
-                        let dgx = f64::from(at.sample(&model.depth_grad_x));
-                        let dgy = f64::from(at.sample(&model.depth_grad_y));
-                        let sigma = self.huber_depth_m * (p.z * p.z).max(0.25);
-                        let r_d = (f64::from(d_m) - p.z) / sigma;
-                        let (wd, cd) = huber(r_d, HUBER_K);
-                        let gd = (du * dgx + dv * dgy - DVec3::Z) / sigma;
-                        eq.add(&jac(gd), r_d, self.weights.lambda_d * wd);
+                        if JACOBIANS {
+                            let dgx = f64::from(at.sample(&model.depth_grad_x));
+                            let dgy = f64::from(at.sample(&model.depth_grad_y));
+                            let gd = (du * dgx + dv * dgy - DVec3::Z) / sigma;
+                            eq.add(&jac(gd), r_d, self.weights.lambda_d * wd);
+                        } else {
+                            eq.count(r_d);
+                        }
                         eq.cost += self.weights.lambda_d * cd;
                     }
                 }
@@ -333,10 +379,18 @@ pub fn align_with_objects(
             model: &model[level],
             objects: labels.and_then(|l| l.get(level)),
         };
-        let eval = |p: &Pose, objects: &[Pose]| {
+        // The terms' normal equations, or with `jacobians = false` their cost alone.
+        let eval = |p: &Pose, objects: &[Pose], jacobians: bool| {
             terms.iter().fold(
                 vec![NormalEquations::default(); 1 + objects.len()],
-                |acc, t| merge_split(acc, &t.linearize_split(&pair, p, objects)),
+                |acc, t| {
+                    let eqs = if jacobians {
+                        t.linearize_split(&pair, p, objects)
+                    } else {
+                        t.cost_split(&pair, p, objects)
+                    };
+                    merge_split(acc, &eqs)
+                },
             )
         };
         // The mean robust cost per residual, the objects' prior included.
@@ -349,8 +403,13 @@ pub fn align_with_objects(
                 all,
             )
         };
-        let mut eqs = eval(&pose, &objects);
+        let mut eqs = eval(&pose, &objects, true);
         let mut mu = 1e-4;
+        // After a rejected step the next, more damped one is often rejected too (on Bonn
+        // `crowd`, a level's rejections come in runs of several): it is judged on the cost
+        // alone, and linearised only once accepted. The accepted steps, and so the results,
+        // are the same as with every trial linearised.
+        let mut rejected = false;
         for _ in 0..solver.max_iterations {
             iterations += 1;
             let Some((step, steps)) = objects::solve(&eqs, &objects, prior, mu) else {
@@ -362,19 +421,25 @@ pub fn align_with_objects(
                 .zip(&steps)
                 .map(|(a, s)| a.perturbed(*s))
                 .collect();
-            let next = eval(&candidate, &moved);
+            let next = eval(&candidate, &moved, !rejected);
             // Accept only steps that lower the mean robust cost (LM).
             let (now, _) = mean(&eqs, &objects);
             let (after, all) = mean(&next, &moved);
             if all.count > 0 && after <= now {
+                eqs = if rejected {
+                    eval(&candidate, &moved, true)
+                } else {
+                    next
+                };
                 pose = candidate;
                 objects = moved;
-                eqs = next;
+                rejected = false;
                 mu = (mu * 0.3).max(1e-7);
                 if step.rho.length() < solver.min_update && step.phi.length() < solver.min_update {
                     break;
                 }
             } else {
+                rejected = true;
                 mu *= 10.0;
                 if mu > 1e4 {
                     break;

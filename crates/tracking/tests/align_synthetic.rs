@@ -83,3 +83,51 @@ fn adam_through_the_renderer_reduces_the_pose_error() {
     let after = (pose.inverse() * truth).translation.length();
     assert!(after < 0.5 * before, "translation error {before} → {after}");
 }
+
+/// The solver judges a trial step after a rejected one by `cost_split` alone; its accepted
+/// steps are those of a solver that linearises every trial only if that cost, count and inlier
+/// count are the linearisation's, bit for bit, the foreground objects' split included.
+#[test]
+fn the_cost_alone_is_the_linearisations_cost_bit_for_bit() {
+    use splat_core::{Image, gaussians::NO_TAG};
+    use tracking::{LevelPair, PhotometricDepthTerm, ResidualTerm, pyramid};
+
+    let cloud = scene();
+    let k = Intrinsics::try_new(200.0, 200.0, 79.5, 59.5, 160, 120).unwrap();
+    let level = |pose: Pose| {
+        let f = observe(&cloud, k, pose);
+        pyramid::build(pyramid::luminance(&f.rgb), f.depth, k, 1).remove(0)
+    };
+    let model = level(Pose::IDENTITY);
+    let observed =
+        level(Pose::try_new(DQuat::from_rotation_y(0.01), DVec3::new(0.02, 0.0, 0.03)).unwrap());
+    // The right half of the model view is foreground object 0.
+    let mut labels = Image::new(160, 120, NO_TAG);
+    for y in 0..120 {
+        for x in 80..160 {
+            *labels.get_mut(x, y) = 0;
+        }
+    }
+    let pair = LevelPair {
+        observed: &observed,
+        model: &model,
+        objects: Some(&labels),
+    };
+    let term = PhotometricDepthTerm::default();
+    let camera =
+        Pose::try_new(DQuat::from_rotation_x(0.004), DVec3::new(-0.01, 0.005, 0.0)).unwrap();
+    let object = Pose::try_new(DQuat::from_rotation_z(0.01), DVec3::new(0.0, 0.01, -0.02)).unwrap();
+    let full = term.linearize_split(&pair, &camera, &[object]);
+    let cost = term.cost_split(&pair, &camera, &[object]);
+    assert_eq!(full.len(), 2);
+    assert_eq!(cost.len(), 2);
+    for (f, c) in full.iter().zip(&cost) {
+        assert!(f.count > 1000, "{} residuals", f.count);
+        assert_eq!(f.cost.to_bits(), c.cost.to_bits());
+        assert_eq!((f.count, f.inliers), (c.count, c.inliers));
+        assert!(
+            f.inliers < f.count,
+            "some residuals beyond the Huber threshold"
+        );
+    }
+}
