@@ -41,12 +41,13 @@ pub use config::{FlowConfig, ItemsConfig, PerceptionConfig, PipelineConfig, Reso
 pub use error::{Error, Result};
 pub use mcap_log::McapLog;
 pub use output::{outputs, prepare_out_dir, write_config, write_results};
-pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, SeenPerson, StageTimes};
+pub use pipeline::{FrameReport, KeyframePsnr, Pipeline, SeenPerson, StageTimes, StageTwoReport};
 pub use png::write_rgb_png;
 pub use precomputed_flow::PrecomputedFlow;
 pub use recovery::{Blackout, RecoveryConfig};
 pub use run::{
     ATE_CONVENTION, AteSummary, BadFramePolicy, BlackoutFrame, FrameOutcome, FrameProgress,
-    LoopSummary, Run, RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, run,
+    LoopSummary, Run, RunOptions, RunStatus, RunSummary, SkippedFrame, StageMs, StageTwoSummary,
+    run,
 };
 pub use saved_run::{KeyframeQuality, SavedRun, median_depth, orbit};

@@ -62,6 +62,8 @@ pub struct FrameReport {
     pub edge_fraction: f64,
     /// Background Gaussians removed as ghosts of something that moved ([`mapping_bg::ghosts`]).
     pub ghosts_removed: usize,
+    /// What stage 2 did (`tracking.stage_two`); `None` where it did not run.
+    pub stage_two: Option<StageTwoReport>,
 }
 
 /// Keyframe PSNR of the background map, rendered on the run's backend.
@@ -132,6 +134,7 @@ struct Previous {
 /// `Trajectory` (of `datasets`, which has no serde) as its two lists.
 mod flow;
 mod stage_two;
+pub use stage_two::StageTwoReport;
 
 mod trajectory_serde {
     use datasets::Trajectory;
@@ -365,11 +368,14 @@ impl Pipeline {
         self.state.trajectory.push(frame.timestamp_s, track.pose);
         // The humans follow at the stage-1 pose; a failed or image-less frame's pose and
         // colours would corrupt them.
+        let mut stage_two = None;
         if track.ok && blackout.is_none() {
             // At the map's exposure, so that stage 2 compares like with like.
             self.map_humans(&at_map_exposure(&frame, &track.exposure), track.pose)?;
             if self.config.tracking.stage_two {
-                track = self.localize_stage_two(&frame, track, untracked.as_ref())?;
+                let (kept, report) = self.localize_stage_two(&frame, track, untracked.as_ref())?;
+                track = kept;
+                stage_two = Some(report);
                 if let Some(last) = self.state.trajectory.poses.last_mut() {
                     *last = track.pose;
                 }
@@ -417,6 +423,7 @@ impl Pipeline {
             behind_fraction,
             edge_fraction,
             ghosts_removed,
+            stage_two,
         })
     }
 
@@ -702,6 +709,7 @@ impl Pipeline {
             behind_fraction: 0.0,
             edge_fraction: 0.0,
             ghosts_removed: 0,
+            stage_two: None,
         }
     }
 
@@ -917,6 +925,7 @@ impl Pipeline {
             behind_fraction: 0.0,
             edge_fraction: 0.0,
             ghosts_removed: 0,
+            stage_two: None,
         })
     }
 

@@ -7,13 +7,14 @@ use std::time::Instant;
 
 use datasets::FrameSource;
 use eval::AteOptions;
+use tracking::StageTwoOutcome;
 
 use crate::checkpoint::Checkpoint;
 use crate::masks_out::MaskWriter;
 use crate::mcap_log::McapLog;
 use crate::output::RunFolder;
 use crate::pipeline::KeyframePsnr;
-use crate::{Blackout, Error, FrameReport, Pipeline, Result};
+use crate::{Blackout, Error, FrameReport, Pipeline, Result, StageTwoReport};
 
 /// Which frames of the source a run processes, and what it writes while it runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -250,6 +251,69 @@ pub struct HumansSummary {
     pub mlp: Option<MlpSummary>,
 }
 
+/// What stage 2 (`tracking.stage_two`) did over a run.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageTwoSummary {
+    /// Frames it ran on.
+    pub alignments: usize,
+    /// Frames that kept its pose.
+    pub kept: usize,
+    /// Frames that kept stage 1's pose because stage 2 failed the inlier check.
+    pub failed_inlier_check: usize,
+    /// Frames that kept stage 1's pose because stage 2 moved the camera beyond
+    /// `tracking.stage_two_max_correction_m` / `_rad`.
+    pub beyond_correction_limit: usize,
+    /// Median over the kept frames of how far stage 2 moved the camera off stage 1's pose, m
+    /// (`None` when none was kept).
+    pub kept_median_correction_m: Option<f64>,
+    /// … and of the angle it turned it by, radians.
+    pub kept_median_correction_rad: Option<f64>,
+}
+
+/// Stage 2's outcomes, counted as the run goes (saved in checkpoints).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+struct StageTwoTally {
+    failed_inlier_check: usize,
+    beyond_correction_limit: usize,
+    /// The kept frames' corrections: translation (m), angle (rad).
+    kept: Vec<(f64, f64)>,
+}
+
+impl StageTwoTally {
+    fn record(&mut self, report: &StageTwoReport) {
+        match report.outcome {
+            StageTwoOutcome::Kept => self.kept.push((report.correction_m, report.correction_rad)),
+            StageTwoOutcome::FailedInlierCheck => self.failed_inlier_check += 1,
+            StageTwoOutcome::BeyondCorrectionLimit => self.beyond_correction_limit += 1,
+        }
+    }
+
+    /// `None` when stage 2 never ran.
+    fn summary(&self) -> Option<StageTwoSummary> {
+        let alignments = self.kept.len() + self.failed_inlier_check + self.beyond_correction_limit;
+        let median = |part: fn(&(f64, f64)) -> f64| {
+            let mut v: Vec<f64> = self.kept.iter().map(part).collect();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            (n > 0).then(|| {
+                if n % 2 == 1 {
+                    v[n / 2]
+                } else {
+                    0.5 * (v[n / 2 - 1] + v[n / 2])
+                }
+            })
+        };
+        (alignments > 0).then(|| StageTwoSummary {
+            alignments,
+            kept: self.kept.len(),
+            failed_inlier_check: self.failed_inlier_check,
+            beyond_correction_limit: self.beyond_correction_limit,
+            kept_median_correction_m: median(|c| c.0),
+            kept_median_correction_rad: median(|c| c.1),
+        })
+    }
+}
+
 /// The deformation network's size.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MlpSummary {
@@ -380,6 +444,9 @@ pub struct RunSummary {
     /// Background Gaussians removed as ghosts of something that moved, over the run.
     #[serde(default)]
     pub ghosts_removed: usize,
+    /// What stage 2 did, when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage_two: Option<StageTwoSummary>,
     /// ATE against the ground truth ([`ATE_CONVENTION`]), when the source has one.
     pub ate: Option<AteSummary>,
 }
@@ -705,6 +772,8 @@ pub(crate) struct Tally {
     #[serde(default)]
     edge_sum: f64,
     ghosts: usize,
+    #[serde(default)]
+    stage_two: StageTwoTally,
     skipped: Vec<SkippedFrame>,
     blackouts: Vec<BlackoutFrame>,
     /// Each processed frame's time per stage.
@@ -727,6 +796,7 @@ impl Tally {
             behind_sum: 0.0,
             edge_sum: 0.0,
             ghosts: 0,
+            stage_two: StageTwoTally::default(),
             skipped: Vec::new(),
             blackouts: Vec::new(),
             per_frame: Vec::new(),
@@ -744,6 +814,9 @@ impl Tally {
         self.behind_sum += report.behind_fraction;
         self.edge_sum += report.edge_fraction;
         self.ghosts += report.ghosts_removed;
+        if let Some(s) = &report.stage_two {
+            self.stage_two.record(s);
+        }
     }
 
     /// Wall-clock time of the frame loop over all sessions of the run, seconds.
@@ -795,6 +868,7 @@ impl Tally {
             behind_fraction: self.behind_sum / self.done.max(1) as f64,
             edge_fraction: self.edge_sum / self.done.max(1) as f64,
             ghosts_removed: self.ghosts,
+            stage_two: self.stage_two.summary(),
             ate: None,
         }
     }
@@ -833,6 +907,40 @@ fn peak_rss_mib() -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stage_two_counts_each_outcome_and_the_kept_corrections_median() {
+        let mut tally = StageTwoTally::default();
+        assert_eq!(tally.summary(), None, "no stage 2, no summary");
+        let report = |outcome, correction_m, correction_rad| StageTwoReport {
+            outcome,
+            correction_m,
+            correction_rad,
+        };
+        for r in [
+            report(StageTwoOutcome::Kept, 0.004, 0.002),
+            report(StageTwoOutcome::BeyondCorrectionLimit, 0.08, 0.01),
+            report(StageTwoOutcome::Kept, 0.001, 0.003),
+            report(StageTwoOutcome::FailedInlierCheck, 0.0, 0.0),
+            report(StageTwoOutcome::Kept, 0.002, 0.001),
+            report(StageTwoOutcome::Kept, 0.010, 0.004),
+        ] {
+            tally.record(&r);
+        }
+        let s = tally.summary().unwrap();
+        assert_eq!(
+            (
+                s.alignments,
+                s.kept,
+                s.failed_inlier_check,
+                s.beyond_correction_limit
+            ),
+            (6, 4, 1, 1)
+        );
+        // The rejected results' corrections do not count: the kept are 1, 2, 4 and 10 mm.
+        assert!((s.kept_median_correction_m.unwrap() - 0.003).abs() < 1e-12);
+        assert!((s.kept_median_correction_rad.unwrap() - 0.0025).abs() < 1e-12);
+    }
 
     #[test]
     fn the_convention_is_the_one_the_summary_names() {

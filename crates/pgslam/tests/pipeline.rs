@@ -195,12 +195,21 @@ fn stage_two_with_the_flow_constraint_tracks_the_demo() {
 
 fn flow_constraint_tracks_the_demo(cfg: PipelineConfig) {
     let demo = DemoRoom::new(30);
+    let stage_two = cfg.tracking.stage_two;
     let mut p = Pipeline::new(cfg).unwrap();
     for i in 0..demo.len() {
-        assert!(
-            p.process(demo.frame(i).unwrap()).unwrap().tracked,
-            "frame {i}"
-        );
+        let report = p.process(demo.frame(i).unwrap()).unwrap();
+        assert!(report.tracked, "frame {i}");
+        // On this static room stage 2 keeps its pose, close to stage 1's, on every frame
+        // after the first.
+        match report.stage_two {
+            Some(s) => {
+                assert!(stage_two, "frame {i}: stage 2 ran while off");
+                assert_eq!(s.outcome, tracking::StageTwoOutcome::Kept, "frame {i}");
+                assert!(s.correction_m < 0.01, "frame {i}: {s:?}");
+            }
+            None => assert!(!stage_two || i == 0, "frame {i}: no stage 2"),
+        }
     }
     assert!(p.times.flow_ms > 0.0, "the flow ran");
     let a = ate(demo.groundtruth().unwrap(), p.trajectory(), &evo_ate()).unwrap();

@@ -152,6 +152,18 @@ pub struct TrackResult {
     pub exposure: Exposure,
 }
 
+/// What became of a stage-2 alignment ([`CameraTracker::localize_stage_two`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StageTwoOutcome {
+    /// Passed the inlier check within the correction limits: its pose replaces stage 1's.
+    Kept,
+    /// Failed the inlier check: stage 1's pose stands.
+    FailedInlierCheck,
+    /// Moved the camera further from stage 1's pose than `stage_two_max_correction_m` /
+    /// `_rad` allow: stage 1's pose stands.
+    BeyondCorrectionLimit,
+}
+
 /// Constant-velocity pose prediction (as ORB-SLAM2) and stage-1 localisation.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct CameraTracker {
@@ -216,7 +228,8 @@ impl CameraTracker {
     /// the background with the foreground maps updated at stage 1's pose, with the `extra`
     /// terms (the flow constraint of eq. 16–17); an accepted result amends the last pose, a
     /// failed one leaves the tracker as it was (stage 1's pose stands). A result further from
-    /// stage 1's pose than `stage_two_max_correction_m` / `_rad` counts as failed.
+    /// stage 1's pose than `stage_two_max_correction_m` / `_rad` counts as failed; the
+    /// [`StageTwoOutcome`] says which check it failed.
     ///
     /// The frame keeps stage 1's exposure transfer: the exposure belongs to the frame, and
     /// stage 1 fitted it on the background alone, where the map is surest. Refitted against
@@ -237,7 +250,7 @@ impl CameraTracker {
         frame: &Frame,
         stage_one: &TrackResult,
         extra: &[&dyn ResidualTerm],
-    ) -> splat_core::Result<TrackResult> {
+    ) -> splat_core::Result<(TrackResult, StageTwoOutcome)> {
         let prior = self.config.foreground_prior;
         let mut result = self.align_from(
             raster,
@@ -249,12 +262,18 @@ impl CameraTracker {
             Some((&prior, stage_one.exposure)),
         )?;
         let correction = stage_one.pose.inverse() * result.pose;
-        result.ok &= correction.translation.length() <= self.config.stage_two_max_correction_m
-            && correction.angle_rad() <= self.config.stage_two_max_correction_rad;
-        if result.ok {
+        let outcome = if !result.ok {
+            StageTwoOutcome::FailedInlierCheck
+        } else if correction.translation.length() > self.config.stage_two_max_correction_m
+            || correction.angle_rad() > self.config.stage_two_max_correction_rad
+        {
+            result.ok = false;
+            StageTwoOutcome::BeyondCorrectionLimit
+        } else {
             self.amend(result.pose);
-        }
-        Ok(result)
+            StageTwoOutcome::Kept
+        };
+        Ok((result, outcome))
     }
 
     /// Localises `frame` against the background `cloud` from the constant-velocity prediction

@@ -8,7 +8,7 @@ use splat_core::{
     Camera, CpuRasterizer, Frame, GaussianCloud, Intrinsics, Pose, Rasterizer, RenderOptions,
     Twist, render,
 };
-use tracking::{CameraTracker, Exposure, ObjectPrior, TrackingConfig};
+use tracking::{CameraTracker, Exposure, ObjectPrior, StageTwoOutcome, TrackingConfig};
 
 mod common;
 
@@ -151,10 +151,11 @@ fn stage_one_and_two_on(
             let one = tracker
                 .track(raster, &background, &masked, predicted(s))
                 .unwrap();
-            let two = tracker
+            let (two, outcome) = tracker
                 .localize_stage_two(raster, &all, &frame, &one, &[])
                 .unwrap();
             assert!(one.ok && two.ok, "{one:?} {two:?}");
+            assert_eq!(outcome, StageTwoOutcome::Kept);
             // The tracker continues from stage 2's pose.
             assert_eq!(
                 tracker.predict().map(|p| p.translation),
@@ -234,20 +235,22 @@ fn a_stage_two_correction_beyond_the_limit_is_rejected() {
         let one = tracker
             .track(&mut CpuRasterizer, &background, &masked, predicted(0.01))
             .unwrap();
-        let two = tracker
+        let (two, outcome) = tracker
             .localize_stage_two(&mut CpuRasterizer, &all, &frame, &one, &[])
             .unwrap();
         let moved = (one.pose.inverse() * two.pose).translation.length();
-        (one, two, moved, tracker.predict().unwrap())
+        (one, two, outcome, moved, tracker.predict().unwrap())
     };
     // Without a limit to speak of, the misplaced map drags the camera centimetres off.
-    let (_, two, moved, next) = run(1.0);
+    let (_, two, outcome, moved, next) = run(1.0);
     assert!(two.ok && moved > 0.05, "stage 2 moved {moved} m");
+    assert_eq!(outcome, StageTwoOutcome::Kept);
     assert_eq!(next.translation, two.pose.translation);
     // Under the default 5 cm it is rejected, and stage 1's pose stands.
     let default = TrackingConfig::default().stage_two_max_correction_m;
-    let (one, two, moved, next) = run(default);
+    let (one, two, outcome, moved, next) = run(default);
     assert!(one.ok && !two.ok && moved > default, "{two:?}");
+    assert_eq!(outcome, StageTwoOutcome::BeyondCorrectionLimit);
     assert_eq!(next.translation, one.pose.translation);
 }
 

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 use splat_core::{Camera, Frame, GaussianCloud, Mask, Pose, RenderOptions};
-use tracking::{ResidualTerm, TrackResult};
+use tracking::{ResidualTerm, StageTwoOutcome, TrackResult};
 
 use super::flow::flow_term;
 use super::{HUMAN_MAX_GAP_S, Pipeline, PipelineState, without};
@@ -26,16 +26,27 @@ const EXPLAINED_ALPHA: f32 = 0.5;
 /// (docs/tracking.md, "Only the dynamic pixels the foreground explains").
 const EXPLAINED_DEPTH_RATIO: f32 = 0.05;
 
+/// What stage 2 did with one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StageTwoReport {
+    /// Whether its pose was kept, or which check sent the frame back to stage 1's.
+    pub outcome: StageTwoOutcome,
+    /// How far stage 2's alignment moved the camera from stage 1's pose (kept or not), m.
+    pub correction_m: f64,
+    /// … and by what angle, radians.
+    pub correction_rad: f64,
+}
+
 impl Pipeline {
     /// Stage 2 for `frame` from its accepted stage-1 result; `dynamic` is the frame's dynamic
-    /// mask. Returns the pose to keep: stage 2's when it passed the inlier check, else stage
-    /// 1's.
+    /// mask. Returns the pose to keep (stage 2's when it passed its checks, else stage 1's)
+    /// and what became of stage 2's.
     pub(super) fn localize_stage_two(
         &mut self,
         frame: &Frame,
         stage_one: TrackResult,
         dynamic: Option<&Mask>,
-    ) -> Result<TrackResult> {
+    ) -> Result<(TrackResult, StageTwoReport)> {
         let start = Instant::now();
         let cfg = self.config.tracking;
         let observed = if cfg.flow_constraint {
@@ -97,7 +108,7 @@ impl Pipeline {
         let mut scene = background.into_owned();
         scene.append(&foreground)?;
         let extra: Vec<&dyn ResidualTerm> = flow.iter().map(|f| f as &dyn ResidualTerm).collect();
-        let result = self.state.tracker.localize_stage_two(
+        let (result, outcome) = self.state.tracker.localize_stage_two(
             self.raster.as_mut(),
             &scene,
             &input,
@@ -105,7 +116,13 @@ impl Pipeline {
             &extra,
         )?;
         self.times.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
-        Ok(if result.ok { result } else { stage_one })
+        let correction = stage_one.pose.inverse() * result.pose;
+        let report = StageTwoReport {
+            outcome,
+            correction_m: correction.translation.length(),
+            correction_rad: correction.angle_rad(),
+        };
+        Ok((if result.ok { result } else { stage_one }, report))
     }
 
     /// The pixels of `dynamic` that the `foreground`, rendered at `pose`, does not explain
