@@ -35,7 +35,7 @@ pub struct NormalEquations {
 
 impl NormalEquations {
     pub(crate) fn add(&mut self, j: &[f64; 6], r: f64, w: f64) {
-        self.inliers += usize::from(r.abs() <= HUBER_K);
+        self.count(r);
         // The whole square rather than the upper triangle that is read: a loop of fixed
         // length vectorises, and it is the innermost work of every residual.
         for a in 0..6 {
@@ -45,10 +45,10 @@ impl NormalEquations {
                 self.h[a][b] += wj * j[b];
             }
         }
-        self.count += 1;
     }
 
-    /// Counts residual `r` as [`Self::add`] does, without its Jacobian (cost-only passes).
+    /// Counts residual `r` (and whether it is a robust inlier); [`Self::add`] does so too,
+    /// and a cost-only pass does nothing else.
     pub(crate) fn count(&mut self, r: f64) {
         self.inliers += usize::from(r.abs() <= HUBER_K);
         self.count += 1;
