@@ -88,6 +88,9 @@ fn terms(c: &mut Criterion) {
     };
     let flow = FlowTerm::new(&view, Pose::IDENTITY, |_, _| Some([1.0, 0.0]), 2, 0.5, 1.0);
     group.bench_function("flow", |b| b.iter(|| flow.linearize(&pair, &motion())));
+    group.bench_function("flow_cost", |b| {
+        b.iter(|| flow.cost_split(&pair, &motion(), &[]))
+    });
     group.finish();
 }
 

@@ -213,6 +213,27 @@ impl ResidualTerm for FlowTerm {
         model_from_obs: &Pose,
         objects: &[Pose],
     ) -> Vec<NormalEquations> {
+        self.accumulate::<true>(model_from_obs, objects)
+    }
+
+    fn cost_split(
+        &self,
+        _data: &LevelPair<'_>,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
+        self.accumulate::<false>(model_from_obs, objects)
+    }
+}
+
+impl FlowTerm {
+    /// The residuals' normal equations, or with `JACOBIANS = false` their cost and counts
+    /// alone, summed in the same order so that both give the same cost bit for bit.
+    fn accumulate<const JACOBIANS: bool>(
+        &self,
+        model_from_obs: &Pose,
+        objects: &[Pose],
+    ) -> Vec<NormalEquations> {
         // The pose each kind of sample sees (the camera's, or an object's corrected one),
         // inverted, with the rotation of the pose itself (Rᵀ of the inverse).
         let seen: Vec<(Pose, glam::DMat3)> = std::iter::once(*model_from_obs)
@@ -236,6 +257,10 @@ impl ResidualTerm for FlowTerm {
                 if p.z <= 1e-3 {
                     return None;
                 }
+                let q = project(&self.intrinsics, p);
+                if !JACOBIANS {
+                    return Some((q, [0.0; 6], [0.0; 6]));
+                }
                 // Left perturbation δ of model_from_obs: p = (exp(δ)·M)⁻¹ c
                 // ≈ M⁻¹ (c − δ_ρ − δ_φ × c), so ∂p/∂δ_ρ = −Rᵀ and ∂p/∂δ_φ = Rᵀ [c]×.
                 let iz = 1.0 / p.z;
@@ -247,7 +272,7 @@ impl ResidualTerm for FlowTerm {
                     let rot = g.cross(c);
                     [-g.x, -g.y, -g.z, rot.x, rot.y, rot.z]
                 };
-                Some((project(&self.intrinsics, p), row(du), row(dv)))
+                Some((q, row(du), row(dv)))
             })
             .collect();
         let empty = vec![NormalEquations::default(); seen.len()];
@@ -264,17 +289,22 @@ impl ResidualTerm for FlowTerm {
                             continue 'sample;
                         };
                         q += w * *qc;
-                        for (row, d) in [(&mut ju, du), (&mut jv, dv)] {
-                            for (a, b) in row.iter_mut().zip(d) {
-                                *a += w * b;
+                        if JACOBIANS {
+                            for (row, d) in [(&mut ju, du), (&mut jv, dv)] {
+                                for (a, b) in row.iter_mut().zip(d) {
+                                    *a += w * b;
+                                }
                             }
                         }
                     }
                     let r = (q - s.base - s.observed) / self.sigma_px;
                     for (j, r) in [(ju, r.x), (jv, r.y)] {
-                        let j = j.map(|v| v / self.sigma_px);
                         let (w, cost) = huber(r, HUBER_K);
-                        eq.add(&j, r, self.weight * w);
+                        if JACOBIANS {
+                            eq.add(&j.map(|v| v / self.sigma_px), r, self.weight * w);
+                        } else {
+                            eq.count(r);
+                        }
                         eq.cost += self.weight * cost;
                     }
                 }
@@ -618,6 +648,42 @@ mod tests {
                     "{what} component {a}: analytic {an} numeric {n}"
                 );
             }
+        }
+    }
+
+    /// The solver judges a trial step after a rejected one by `cost_split`; it must give the
+    /// linearisation's cost, count and inliers bit for bit, an object's split included.
+    #[test]
+    fn the_cost_alone_is_the_linearisations_cost_bit_for_bit() {
+        let (mut cloud, c) = at_rest();
+        for (tag, m) in cloud.object_ids.iter_mut().zip(&cloud.means) {
+            *tag = if m.x < 0.0 { 0 } else { NO_TAG };
+        }
+        let view = view(&cloud, &c, Pose::IDENTITY);
+        // Observed flows ever further off the projected one across the image: residuals on
+        // both sides of the Huber threshold.
+        let term = FlowTerm::new(
+            &view,
+            Pose::IDENTITY,
+            |x, y| Some([0.3 + 0.06 * x as f32, -0.2 - 0.03 * y as f32]),
+            2,
+            1.0,
+            1.0,
+        );
+        let level = dummy_level();
+        let pair = pair(&level);
+        let object = Pose::exp(Twist {
+            rho: glam::DVec3::new(-0.003, 0.002, 0.001),
+            phi: glam::DVec3::new(0.002, -0.001, 0.0015),
+        });
+        let full = term.linearize_split(&pair, &near_identity(), &[object]);
+        let cost = term.cost_split(&pair, &near_identity(), &[object]);
+        assert_eq!((full.len(), cost.len()), (2, 2));
+        for (f, c) in full.iter().zip(&cost) {
+            assert!(f.count > 100, "{} residuals", f.count);
+            assert!(f.inliers < f.count, "some residuals in the Huber tail");
+            assert_eq!(f.cost.to_bits(), c.cost.to_bits());
+            assert_eq!((f.count, f.inliers), (c.count, c.inliers));
         }
     }
 
