@@ -88,6 +88,13 @@ pub struct PipelineConfig {
     pub backend: Backend,
     /// Tracking and mapping resolution.
     pub resolution: Resolution,
+    /// Time from the sensor's first image row to its last, seconds, for a rolling-shutter
+    /// camera: each frame is rectified to its middle row's orientation by the motion model's
+    /// rotation rate before it is tracked and mapped (`tracking::rectify_rolling_shutter`).
+    /// 0 (the default): a global shutter, frames used as they are. The value is the
+    /// sensor's, which no dataset here states; docs/tracking.md gives what fr1_rpy measured
+    /// for a range of values.
+    pub rolling_shutter_readout_s: f64,
     /// Every `keyframe_every`-th tracked frame becomes a keyframe of the local map.
     pub keyframe_every: usize,
     /// After this many consecutive tracking failures a new local map is started from the
@@ -151,6 +158,7 @@ impl Default for PipelineConfig {
         Self {
             backend: Backend::Cpu,
             resolution: Resolution::Half,
+            rolling_shutter_readout_s: 0.0,
             keyframe_every: 5,
             recover_after: 5,
             perception: PerceptionConfig::default(),

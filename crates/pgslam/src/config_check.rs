@@ -8,6 +8,8 @@ use crate::PipelineConfig;
 /// must be finite and ≥ 0: no option of the pipeline is meaningful below zero.
 const RANGES: &[(&str, f64, f64)] = &[
     ("keyframe_every", 1.0, f64::MAX),
+    // A frame at 30 Hz lasts 33 ms; a readout of a second is no camera's.
+    ("rolling_shutter_readout_s", 0.0, 1.0),
     ("perception.detect_every", 1.0, f64::MAX),
     ("perception.retrack_fraction", 0.0, 1.0),
     ("perception.persons.min_score", 0.0, 1.0),

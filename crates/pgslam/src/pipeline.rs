@@ -293,6 +293,28 @@ impl Pipeline {
         }
     }
 
+    /// `frame` rectified for the sensor's rolling shutter (`rolling_shutter_readout_s`) by the
+    /// rotation rate of the last two poses; as it is with a global shutter, or while the
+    /// motion model has no step (the first frames, after a reset), since then the rate is
+    /// unknown.
+    fn rectified(&self, frame: Frame) -> Frame {
+        let readout = self.config.rolling_shutter_readout_s;
+        let (poses, times) = (
+            &self.state.trajectory.poses,
+            &self.state.trajectory.timestamps,
+        );
+        let n = poses.len();
+        if readout == 0.0 || n < 2 || self.state.tracker.velocity().is_none() {
+            return frame;
+        }
+        let dt = times[n - 1] - times[n - 2];
+        if dt <= 0.0 {
+            return frame;
+        }
+        let step = poses[n - 2].inverse() * poses[n - 1];
+        tracking::rectify_rolling_shutter(&frame, step.log().phi / dt, readout)
+    }
+
     /// Background and items as they were at `t_s` ([`Self::scene_at`]), rendered on the run's
     /// backend from `world_from_camera` with `intrinsics`.
     ///
@@ -328,6 +350,7 @@ impl Pipeline {
             Cow::Borrowed(_) => frame,
             Cow::Owned(scaled) => scaled,
         };
+        let frame = self.rectified(frame);
         self.people_seen = None;
         let blackout = self.config.recovery.assess(&frame);
         let initializing = self.state.background.needs_initialization();

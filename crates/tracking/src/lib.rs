@@ -26,6 +26,7 @@ mod exposure;
 mod flow_term;
 mod objects;
 pub mod pyramid;
+mod rolling_shutter;
 
 use splat_core::gaussians::NO_TAG;
 use splat_core::loss::AppearanceWeights;
@@ -39,6 +40,7 @@ pub use align::{
 pub use exposure::Exposure;
 pub use flow_term::{FlowTerm, PreviousView};
 pub use objects::ObjectPrior;
+pub use rolling_shutter::rectify_rolling_shutter;
 
 /// Tracking options (TOML section `[tracking]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -191,6 +193,12 @@ impl CameraTracker {
     pub fn predict(&self) -> Option<Pose> {
         let last = self.last?;
         Some(self.velocity.map_or(last, |v| last * v))
+    }
+
+    /// The motion model's last step, `T_{t−1}⁻¹ T_t` (`None` before two poses or after a
+    /// reset).
+    pub fn velocity(&self) -> Option<Pose> {
+        self.velocity
     }
 
     /// Applies a map correction `world' = t · world` to the tracker's state (the velocity is
