@@ -581,3 +581,53 @@ fn precomputed_masks_keep_the_person_out_and_a_missing_mask_is_an_error() {
     assert!(e.contains("masks") && e.contains("no mask"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A fast handheld pan (up to about 50 °/s) and tilt through the demo room, 30 Hz.
+fn fast_pan(frames: usize) -> Vec<Pose> {
+    (0..frames)
+        .map(|i| {
+            let t = i as f64 / 30.0;
+            Pose {
+                rotation: DQuat::from_rotation_y(0.3 * (t * 3.0).sin())
+                    * DQuat::from_rotation_x(0.1 * (t * 2.3).sin()),
+                translation: DVec3::new(
+                    0.1 * t.sin(),
+                    -0.1 + 0.05 * (t * 2.0).sin(),
+                    0.3 + 0.1 * (t * 1.7).sin(),
+                ),
+            }
+        })
+        .collect()
+}
+
+/// The demo room read by a rolling shutter of known readout: rectifying with that readout
+/// (`rolling_shutter_readout_s`) brings the ATE back to nearly what a global shutter gives.
+#[test]
+fn rectifying_a_known_rolling_shutter_recovers_the_global_shutters_ate() {
+    let readout = 0.03;
+    let run = |demo: &DemoRoom, readout_s: f64| {
+        let mut cfg = no_network();
+        cfg.rolling_shutter_readout_s = readout_s;
+        let mut p = Pipeline::new(cfg).unwrap();
+        for i in 0..demo.len() {
+            p.process(demo.frame(i).unwrap()).unwrap();
+        }
+        ate(&demo.groundtruth, p.trajectory(), &evo_ate())
+            .unwrap()
+            .stats
+            .rmse
+    };
+    let global = run(&DemoRoom::along(fast_pan(45)), 0.0);
+    let sheared = DemoRoom::along(fast_pan(45)).with_rolling_shutter(readout);
+    let (as_is, rectified) = (run(&sheared, 0.0), run(&sheared, readout));
+    // Measured: 1.45 cm with a global shutter, 2.07 cm with the shutter taken as global,
+    // 1.52 cm rectified.
+    assert!(
+        as_is > global + 0.003,
+        "the shear costs: {as_is} m against {global} m"
+    );
+    assert!(
+        rectified - global < 0.25 * (as_is - global),
+        "rectified {rectified} m; as is {as_is} m; global shutter {global} m"
+    );
+}

@@ -5,7 +5,8 @@
 
 use glam::{DQuat, DVec3, Quat, Vec3};
 use splat_core::{
-    Camera, Frame, GaussianCloud, GaussianInit, Intrinsics, Pose, RenderOptions, render,
+    Camera, DepthImage, Frame, GaussianCloud, GaussianInit, Image, Intrinsics, Pose, RenderOptions,
+    RgbImage, Twist, render,
 };
 
 use datasets::{FrameSource, Trajectory};
@@ -79,9 +80,16 @@ fn path(frames: usize) -> Vec<Pose> {
 pub struct DemoRoom {
     cloud: GaussianCloud,
     intrinsics: Intrinsics,
-    /// Ground-truth `world_from_camera` of every frame.
+    /// Ground-truth `world_from_camera` of every frame (of its middle row, with a rolling
+    /// shutter).
     pub groundtruth: Trajectory,
+    /// Time from the first image row to the last, s (0: a global shutter).
+    readout_s: f64,
 }
+
+/// Rows rendered at one pose by a rolling shutter: 30 bands of a 240-row frame, each read
+/// within 0.5 ms of its pose at a 30 ms readout.
+const BAND_ROWS: u32 = 8;
 
 impl DemoRoom {
     /// A demo of `frames` frames at 30 Hz.
@@ -100,7 +108,47 @@ impl DemoRoom {
             cloud: room(),
             intrinsics: Intrinsics::try_new(260.0, 260.0, 159.5, 119.5, 320, 240).expect("valid"),
             groundtruth,
+            readout_s: 0.0,
         }
+    }
+
+    /// The same frames as a rolling-shutter camera reads them: its rows top to bottom over
+    /// `readout_s` seconds, each seen from the path's pose at its own time (interpolated
+    /// between the frames' poses, the ground truth being the middle row's). For checking
+    /// `rolling_shutter_readout_s` against a known readout.
+    pub fn with_rolling_shutter(mut self, readout_s: f64) -> Self {
+        self.readout_s = readout_s;
+        self
+    }
+
+    /// The path's pose `s` seconds after frame `i`'s, on the screw motion towards the next
+    /// frame's pose (the previous one's before it; extrapolated at the ends).
+    fn pose_after(&self, i: usize, s: f64) -> Pose {
+        let (t, p) = (&self.groundtruth.timestamps, &self.groundtruth.poses);
+        let j = if s >= 0.0 {
+            (i + 1).min(p.len() - 1)
+        } else {
+            i.saturating_sub(1)
+        };
+        if j == i {
+            return p[i];
+        }
+        let step = (p[i].inverse() * p[j]).log();
+        let f = s / (t[j] - t[i]);
+        p[i] * Pose::exp(Twist {
+            rho: step.rho * f,
+            phi: step.phi * f,
+        })
+    }
+
+    fn render_at(&self, pose: Pose) -> splat_core::Result<(RgbImage, DepthImage)> {
+        let out = render(
+            &self.cloud,
+            &Camera::from_world_pose(self.intrinsics, pose),
+            &RenderOptions::default(),
+        )?;
+        let depth = out.normalized_depth(0.5);
+        Ok((out.color, depth))
     }
 }
 
@@ -117,18 +165,26 @@ impl FrameSource for DemoRoom {
 
     /// Renders frame `i` (never fails for the built-in scene).
     fn frame(&self, i: usize) -> splat_core::Result<Frame> {
-        let pose = self.groundtruth.poses[i];
-        let out = render(
-            &self.cloud,
-            &Camera::from_world_pose(self.intrinsics, pose),
-            &RenderOptions::default(),
-        )?;
-        Frame::try_new(
-            self.groundtruth.timestamps[i],
-            out.color.clone(),
-            out.normalized_depth(0.5),
-            self.intrinsics,
-        )
+        let t = self.groundtruth.timestamps[i];
+        if self.readout_s == 0.0 {
+            let (rgb, depth) = self.render_at(self.groundtruth.poses[i])?;
+            return Frame::try_new(t, rgb, depth, self.intrinsics);
+        }
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let (mut rgb, mut depth) = (Image::new(w, h, [0.0; 3]), Image::new(w, h, 0.0));
+        for start in (0..h).step_by(BAND_ROWS as usize) {
+            let end = (start + BAND_ROWS).min(h);
+            let middle = f64::from(start + end - 1) / 2.0;
+            let s = (middle / f64::from(h - 1) - 0.5) * self.readout_s;
+            let (band_rgb, band_depth) = self.render_at(self.pose_after(i, s))?;
+            for y in start..end {
+                for x in 0..w {
+                    *rgb.get_mut(x, y) = *band_rgb.get(x, y);
+                    *depth.get_mut(x, y) = *band_depth.get(x, y);
+                }
+            }
+        }
+        Frame::try_new(t, rgb, depth, self.intrinsics)
     }
 
     fn groundtruth(&self) -> Option<&Trajectory> {
