@@ -296,8 +296,8 @@ impl Pipeline {
     /// `frame` rectified for the sensor's rolling shutter (`rolling_shutter_readout_s`) by the
     /// rotation rate of the last two poses; as it is with a global shutter, or while the
     /// motion model has no step (the first frames, after a reset), since then the rate is
-    /// unknown.
-    fn rectified(&self, frame: Frame) -> Frame {
+    /// unknown. Its time counts as tracking's.
+    fn rectified(&mut self, frame: Frame) -> Frame {
         let readout = self.config.rolling_shutter_readout_s;
         let (poses, times) = (
             &self.state.trajectory.poses,
@@ -311,8 +311,11 @@ impl Pipeline {
         if dt <= 0.0 {
             return frame;
         }
+        let start = Instant::now();
         let step = poses[n - 2].inverse() * poses[n - 1];
-        tracking::rectify_rolling_shutter(&frame, step.log().phi / dt, readout)
+        let rectified = tracking::rectify_rolling_shutter(&frame, step.log().phi / dt, readout);
+        self.times.tracking_ms += start.elapsed().as_secs_f64() * 1e3;
+        rectified
     }
 
     /// Background and items as they were at `t_s` ([`Self::scene_at`]), rendered on the run's
