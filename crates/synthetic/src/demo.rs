@@ -114,8 +114,9 @@ impl DemoRoom {
 
     /// The same frames as a rolling-shutter camera reads them: its rows top to bottom over
     /// `readout_s` seconds, each seen from the path's pose at its own time (interpolated
-    /// between the frames' poses, the ground truth being the middle row's). For checking
-    /// `rolling_shutter_readout_s` against a known readout.
+    /// between the frames' poses, the ground truth being the middle row's; a negative value
+    /// reads them bottom to top). For checking `rolling_shutter_readout_s` against a known
+    /// readout.
     pub fn with_rolling_shutter(mut self, readout_s: f64) -> Self {
         self.readout_s = readout_s;
         self
