@@ -123,7 +123,8 @@ impl DemoRoom {
     }
 
     /// The path's pose `s` seconds after frame `i`'s, on the screw motion towards the next
-    /// frame's pose (the previous one's before it; extrapolated at the ends).
+    /// frame's pose (the previous one's before it). There is no neighbour before the first
+    /// frame or after the last, so those rows keep the frame's own pose.
     fn pose_after(&self, i: usize, s: f64) -> Pose {
         let (t, p) = (&self.groundtruth.timestamps, &self.groundtruth.poses);
         let j = if s >= 0.0 {
