@@ -1,5 +1,6 @@
 //! Camera models of the datasets: pinhole intrinsics, OpenCV radial-tangential distortion,
-//! depth scale, the camera file users write for their own recordings, and undistortion.
+//! depth scale, the depth sensor's radial depth error, the camera file users write for their
+//! own recordings, and undistortion.
 
 use std::path::Path;
 
@@ -17,6 +18,10 @@ pub struct CameraModel {
     pub distortion: Option<[f64; 5]>,
     /// Depth PNG units per metre (TUM/Bonn: 5000; RealSense: usually 1000).
     pub depth_scale: f32,
+    /// The depth sensor's radial depth correction `[d1, d2]` ([`DepthCorrection`]); `None` =
+    /// depth as stored. No dataset's published calibration has one, so only a camera file sets
+    /// it.
+    pub depth_distortion: Option<[f64; 2]>,
 }
 
 /// The TOML camera file (`camera.toml`) for TUM-layout folders:
@@ -29,6 +34,7 @@ pub struct CameraModel {
 /// height = 480
 /// depth_scale = 1000.0            # depth PNG units per metre
 /// distortion = [0.0, 0.0, 0.0, 0.0, 0.0]   # optional: k1 k2 p1 p2 k3
+/// depth_distortion = [0.0, 0.0]            # optional: d1 d2 (DepthCorrection)
 /// ```
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -41,6 +47,7 @@ struct CameraFile {
     height: u32,
     depth_scale: f32,
     distortion: Option<[f64; 5]>,
+    depth_distortion: Option<[f64; 2]>,
 }
 
 /// Image sides a camera file may give: 4 px still halves (`resolution = "half"`), and above
@@ -115,10 +122,28 @@ impl CameraModel {
         {
             return Err(bad(0, "distortion coefficients must be finite".into()));
         }
+        if let Some(d) = f.depth_distortion {
+            DepthCorrection::try_new(intrinsics, d).map_err(|reason| {
+                let line = text
+                    .lines()
+                    .position(|l| l.trim_start().starts_with("depth_distortion"))
+                    .map_or(0, |i| i + 1);
+                bad(line, reason)
+            })?;
+        }
         Ok(Self {
             intrinsics,
             distortion: f.distortion,
             depth_scale: f.depth_scale,
+            depth_distortion: f.depth_distortion,
+        })
+    }
+
+    /// The depth correction this camera's raw depth images need; `None` without one.
+    pub fn depth_correction(&self) -> Option<DepthCorrection> {
+        self.depth_distortion.map(|d| {
+            DepthCorrection::try_new(self.intrinsics, d)
+                .expect("a camera's depth_distortion is checked when it is read")
         })
     }
 
@@ -132,19 +157,103 @@ impl CameraModel {
             f64::from(k.cx),
             f64::from(k.cy),
         );
-        let mut map = Vec::with_capacity(k.width as usize * k.height as usize);
-        for v in 0..k.height {
-            for u in 0..k.width {
-                let x = (f64::from(u) - cx) / fx;
-                let y = (f64::from(v) - cy) / fy;
+        let map = normalised_pixels(k)
+            .map(|(_, _, x, y)| {
                 let r2 = x * x + y * y;
                 let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
                 let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
                 let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-                map.push([(xd * fx + cx) as f32, (yd * fy + cy) as f32]);
-            }
-        }
+                [(xd * fx + cx) as f32, (yd * fy + cy) as f32]
+            })
+            .collect();
         Some(map)
+    }
+}
+
+/// Every pixel (u, v) of an image of `k`, row-major, with its normalised coordinates (x, y).
+fn normalised_pixels(k: Intrinsics) -> impl Iterator<Item = (u32, u32, f64, f64)> {
+    (0..k.height).flat_map(move |v| {
+        (0..k.width).map(move |u| {
+            (
+                u,
+                v,
+                (f64::from(u) - f64::from(k.cx)) / f64::from(k.fx),
+                (f64::from(v) - f64::from(k.cy)) / f64::from(k.fy),
+            )
+        })
+    })
+}
+
+/// The factor a depth correction may reach anywhere in the image: beyond a factor of 2 (or
+/// below ½) the coefficients describe no depth sensor, but a typo.
+const DEPTH_FACTOR: std::ops::RangeInclusive<f64> = 0.5..=2.0;
+
+/// A depth sensor's radial depth error, corrected: each depth of the raw image (before any
+/// undistortion) at normalised coordinates (x, y) is multiplied by 1 + d1·r² + d2·r⁴,
+/// r² = x² + y².
+///
+/// Why: structured-light and stereo depth cameras read a flat wall as a shallow bowl, by a few
+/// per cent at the image's edges (Herrera et al., PAMI 2012; Teichman et al., RSS 2013). A
+/// camera that pans then sees the room's geometry bend with it, and an alignment that trusts
+/// the depth turns too little and translates instead. The coefficients are the sensor's own;
+/// docs/tracking.md ("Depth distortion") says how the ones measured for the Bonn sequences were
+/// found and what they change.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthCorrection {
+    /// One factor per pixel, row-major.
+    factors: Vec<f32>,
+    width: u32,
+    height: u32,
+}
+
+impl DepthCorrection {
+    /// The correction `[d1, d2]` for images of `intrinsics`.
+    ///
+    /// # Errors
+    /// A reason when a coefficient is not finite or the factor leaves [0.5, 2] somewhere in
+    /// the image.
+    pub fn try_new(
+        intrinsics: Intrinsics,
+        [d1, d2]: [f64; 2],
+    ) -> std::result::Result<Self, String> {
+        if !(d1.is_finite() && d2.is_finite()) {
+            return Err(format!(
+                "depth_distortion = [{d1}, {d2}]: coefficients must be finite"
+            ));
+        }
+        let factors = normalised_pixels(intrinsics)
+            .map(|(u, v, x, y)| {
+                let r2 = x * x + y * y;
+                let factor = 1.0 + r2 * (d1 + r2 * d2);
+                if DEPTH_FACTOR.contains(&factor) {
+                    Ok(factor as f32)
+                } else {
+                    Err(format!(
+                        "depth_distortion = [{d1}, {d2}] scales the depth at pixel ({u}, {v}) by {factor:.3}: a factor must stay in [0.5, 2]"
+                    ))
+                }
+            })
+            .collect::<std::result::Result<_, _>>()?;
+        Ok(Self {
+            factors,
+            width: intrinsics.width,
+            height: intrinsics.height,
+        })
+    }
+
+    /// Corrects a raw depth image of the camera's size in place (0, no depth, stays 0).
+    ///
+    /// # Panics
+    /// If `depth` is not the size the correction was made for.
+    pub fn apply(&self, depth: &mut DepthImage) {
+        assert_eq!(
+            depth.size(),
+            (self.width, self.height),
+            "a depth correction applies to images of its camera's size"
+        );
+        for (d, f) in depth.as_mut_slice().iter_mut().zip(&self.factors) {
+            *d *= f;
+        }
     }
 }
 
@@ -201,6 +310,7 @@ mod tests {
         std::fs::write(&p, good).unwrap();
         let cam = CameraModel::read(&p).unwrap();
         assert_eq!(cam.depth_scale, 1000.0);
+        assert_eq!(cam.depth_correction(), None);
         for (text, want) in [
             (good.replace("fx = 500.0", "fx = -1.0"), "focal"),
             (good.replace("depth_scale = 1000.0\n", ""), "depth_scale"),
@@ -216,6 +326,18 @@ mod tests {
             (
                 good.replace("fy = 500.0", "fy = 1.0"),
                 ":2: fy = 1 px: must be in [48, 48000]",
+            ),
+            (
+                format!("{good}depth_distortion = [nan, 0.0]\n"),
+                ":8: depth_distortion = [NaN, 0]: coefficients must be finite",
+            ),
+            (
+                format!("{good}depth_distortion = [3.0, 0.0]\n"),
+                ":8: depth_distortion = [3, 0] scales the depth at pixel (0, 0) by 2.",
+            ),
+            (
+                format!("{good}depth_distortion = [0.1]\n"),
+                ":8: invalid length 1, expected an array of length 2",
             ),
         ] {
             std::fs::write(&p, text).unwrap();
@@ -278,6 +400,7 @@ mod tests {
             intrinsics: Intrinsics::try_new(300.0, 300.0, 10.0, 8.0, 20, 16).unwrap(),
             distortion: Some([0.0; 5]),
             depth_scale: 5000.0,
+            depth_distortion: None,
         };
         let map = cam.undistort_map().unwrap();
         assert_eq!(map[20 + 4], [4.0, 1.0]);

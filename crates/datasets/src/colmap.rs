@@ -82,6 +82,7 @@ pub(crate) fn read_camera(path: &Path) -> Result<CameraModel> {
             intrinsics,
             distortion,
             depth_scale: 1.0,
+            depth_distortion: None,
         });
     }
     Err(Error::Parse {

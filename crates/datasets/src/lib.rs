@@ -24,6 +24,8 @@
 //! A camera file overrides the built-in calibration of any kind. Images are used as stored
 //! unless [`OpenOptions::undistort`] is set and the camera has distortion (TUM fr1/fr2, Bonn,
 //! OPENCV COLMAP cameras); then colour is resampled bilinearly and depth by nearest neighbour.
+//! A camera file's `depth_distortion` corrects each raw depth image before that
+//! ([`DepthCorrection`]).
 //!
 //! Ground truth is used as provided: TUM's and Bonn's `groundtruth.txt` (Bonn's, as the
 //! dynamic-SLAM papers evaluate it, without re-registration to the camera), and for NeuMan the
@@ -47,7 +49,7 @@ mod trajectory;
 mod tum;
 
 pub use associate::{Association, associate};
-pub use camera::CameraModel;
+pub use camera::{CameraModel, DepthCorrection};
 pub use error::{Error, Result};
 pub use images::{read_depth, read_rgb};
 #[cfg(feature = "ros2")]

@@ -57,6 +57,8 @@ pub struct Ros2Recording {
     pub depth_topic: String,
     /// The camera (from `CameraInfo` or the camera file).
     pub camera: CameraModel,
+    /// The camera's depth correction (a camera file's `depth_distortion`).
+    depth_correction: Option<crate::DepthCorrection>,
     /// Whether the colour topic is a `CompressedImage`.
     rgb_compressed: bool,
     /// Paired (colour, depth) messages in time order.
@@ -213,6 +215,7 @@ impl Ros2Recording {
             summary,
             rgb_topic,
             depth_topic,
+            depth_correction: camera.depth_correction(),
             camera,
             rgb_compressed,
             unpaired_rgb: rgb.len() - pairs.len(),
@@ -273,7 +276,10 @@ impl FrameSource for Ros2Recording {
                 colour_image(m, &k)
             }
         })?;
-        let depth = self.read(&self.depth_topic, depth_at, |m| depth_image(m, &k))?;
+        let mut depth = self.read(&self.depth_topic, depth_at, |m| depth_image(m, &k))?;
+        if let Some(c) = &self.depth_correction {
+            c.apply(&mut depth);
+        }
         Frame::try_new(rgb_at.stamp_s, rgb, depth, k).map_err(|e| bad(&self.path, e.to_string()))
     }
 
@@ -419,6 +425,7 @@ fn camera_info(message: &[u8]) -> std::result::Result<CameraModel, String> {
         },
         distortion,
         depth_scale: 1000.0,
+        depth_distortion: None,
     })
 }
 

@@ -88,6 +88,7 @@ pub struct Sequence {
     /// Reference human root trajectory (NeuMan `humans.txt`), when present.
     pub human_reference: Option<Trajectory>,
     undistort_map: OnceLock<Option<Vec<[f32; 2]>>>,
+    depth_correction: OnceLock<Option<camera::DepthCorrection>>,
 }
 
 fn missing(path: &Path, what: &str) -> Error {
@@ -232,6 +233,7 @@ impl Sequence {
             groundtruth: optional_trajectory(&root.join("groundtruth.txt"))?,
             human_reference: None,
             undistort_map: OnceLock::new(),
+            depth_correction: OnceLock::new(),
         })
     }
 
@@ -267,6 +269,7 @@ impl Sequence {
             groundtruth: Some(gt),
             human_reference: optional_trajectory(&root.join("humans.txt"))?,
             undistort_map: OnceLock::new(),
+            depth_correction: OnceLock::new(),
         })
     }
 
@@ -309,6 +312,14 @@ impl Sequence {
         } else {
             images::load_depth(&e.depth, size, self.camera.depth_scale)?
         };
+        // The correction is a property of the raw sensor image, so it comes before any
+        // undistortion moves the pixels.
+        if let Some(c) = self
+            .depth_correction
+            .get_or_init(|| self.camera.depth_correction())
+        {
+            c.apply(&mut depth);
+        }
         if self.undistort
             && let Some(map) = self
                 .undistort_map

@@ -57,6 +57,38 @@ fn a_folder_with_a_camera_file_streams_frames() {
 }
 
 #[test]
+fn a_camera_files_depth_distortion_corrects_each_raw_depth() {
+    let dir = make_folder("bowl", 1);
+    let camera = std::fs::read_to_string(dir.join("camera.toml")).unwrap();
+    std::fs::write(
+        dir.join("camera.toml"),
+        format!("{camera}distortion = [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_distortion = [0.1, -0.2]\n"),
+    )
+    .unwrap();
+    for undistort in [false, true] {
+        let opts = OpenOptions {
+            undistort,
+            ..OpenOptions::default()
+        };
+        let f = Sequence::open(&dir, &opts).unwrap().frame(0).unwrap();
+        // Pixel (7, 5): x = 0.35, y = 0.25 (fx = fy = 10, cx = 3.5, cy = 2.5), so r² = 0.185 and
+        // the factor is 1 + 0.1·0.185 − 0.2·0.185² = 1.0116545; stored 7000 units = 7 m.
+        assert!(
+            (f.depth.get(7, 5) - 7.0 * 1.011_654_5).abs() < 1e-5,
+            "{}",
+            f.depth.get(7, 5)
+        );
+        // Pixel (3, 2) lies 0.05 from the centre in x and y: r² = 0.005, factor 1.000495.
+        assert!(
+            (f.depth.get(3, 2) - 3.0 * 1.000_495).abs() < 1e-6,
+            "{}",
+            f.depth.get(3, 2)
+        );
+        assert_eq!(*f.depth.get(0, 0), 0.0, "no depth stays no depth");
+    }
+}
+
+#[test]
 fn bad_inputs_are_errors_naming_the_file() {
     let dir = make_folder("corrupt", 2);
     std::fs::write(dir.join("rgb/1.png"), b"not a png").unwrap();

@@ -69,6 +69,7 @@ fn model(k: [f32; 4], distortion: Option<[f64; 5]>) -> CameraModel {
             .expect("published calibration is valid"),
         distortion,
         depth_scale: 5000.0,
+        depth_distortion: None,
     }
 }
 

@@ -600,6 +600,21 @@ fn fast_pan(frames: usize) -> Vec<Pose> {
         .collect()
 }
 
+/// The ATE of the pipeline under `cfg` on the demo room's frames, each changed by `prepare`
+/// (what a sensor makes of it) before the pipeline sees it.
+fn demo_ate(demo: &DemoRoom, cfg: PipelineConfig, prepare: &dyn Fn(&mut splat_core::Frame)) -> f64 {
+    let mut p = Pipeline::new(cfg).unwrap();
+    for i in 0..demo.len() {
+        let mut f = demo.frame(i).unwrap();
+        prepare(&mut f);
+        p.process(f).unwrap();
+    }
+    ate(&demo.groundtruth, p.trajectory(), &evo_ate())
+        .unwrap()
+        .stats
+        .rmse
+}
+
 /// The demo room read by a rolling shutter of known readout: rectifying with that readout
 /// (`rolling_shutter_readout_s`) brings the ATE back to nearly what a global shutter gives.
 #[test]
@@ -608,14 +623,7 @@ fn rectifying_a_known_rolling_shutter_recovers_the_global_shutters_ate() {
     let run = |demo: &DemoRoom, readout_s: f64| {
         let mut cfg = no_network();
         cfg.rolling_shutter_readout_s = readout_s;
-        let mut p = Pipeline::new(cfg).unwrap();
-        for i in 0..demo.len() {
-            p.process(demo.frame(i).unwrap()).unwrap();
-        }
-        ate(&demo.groundtruth, p.trajectory(), &evo_ate())
-            .unwrap()
-            .stats
-            .rmse
+        demo_ate(demo, cfg, &|_| {})
     };
     let global = run(&DemoRoom::along(fast_pan(45)), 0.0);
     let sheared = DemoRoom::along(fast_pan(45)).with_rolling_shutter(readout);
@@ -629,5 +637,43 @@ fn rectifying_a_known_rolling_shutter_recovers_the_global_shutters_ate() {
     assert!(
         rectified - global < 0.25 * (as_is - global),
         "rectified {rectified} m; as is {as_is} m; global shutter {global} m"
+    );
+}
+
+/// The demo room seen by a depth sensor that reads flat surfaces as a shallow bowl (each depth
+/// shortened by 1 + d1·r², as `datasets::DepthCorrection` models it): the panning camera's
+/// geometry bends with it and tracking drifts; corrected with the same coefficient, it tracks
+/// as the true depth does.
+#[test]
+fn correcting_a_known_depth_distortion_recovers_the_true_depths_ate() {
+    let d1 = 0.1;
+    let demo = DemoRoom::along(fast_pan(45));
+    let bowl =
+        datasets::DepthCorrection::try_new(demo.frame(0).unwrap().intrinsics, [d1, 0.0]).unwrap();
+    let run = |depth: &dyn Fn(&mut splat_core::DepthImage)| {
+        demo_ate(&demo, no_network(), &|f| depth(&mut f.depth))
+    };
+    // What the sensor stores: the true depth divided by the factor the correction multiplies by.
+    let distort = |d: &mut splat_core::DepthImage| {
+        let mut ones = splat_core::DepthImage::new(d.width(), d.height(), 1.0);
+        bowl.apply(&mut ones);
+        for (v, f) in d.as_mut_slice().iter_mut().zip(ones.as_slice()) {
+            *v /= f;
+        }
+    };
+    let truth = run(&|_| {});
+    let as_is = run(&distort);
+    let corrected = run(&|d| {
+        distort(d);
+        bowl.apply(d);
+    });
+    // Measured: 1.45 cm with the true depth, 6.69 cm distorted, 1.52 cm corrected.
+    assert!(
+        as_is > truth + 0.003,
+        "the bowl costs: {as_is} m against {truth} m"
+    );
+    assert!(
+        corrected - truth < 0.25 * (as_is - truth),
+        "corrected {corrected} m; as is {as_is} m; true depth {truth} m"
     );
 }
