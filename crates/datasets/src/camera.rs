@@ -1,11 +1,13 @@
 //! Camera models of the datasets: pinhole intrinsics, OpenCV radial-tangential distortion,
-//! depth scale, the depth sensor's radial depth error, the camera file users write for their
-//! own recordings, and undistortion.
+//! depth scale, the radial sensor corrections (`crate::radial`), the camera file users write for
+//! their own recordings, and undistortion.
 
 use std::path::Path;
 
 use serde::Deserialize;
 use splat_core::{DepthImage, Image, Intrinsics, RgbImage};
+
+use crate::radial::{DepthCorrection, Vignetting, normalised_pixels};
 
 use crate::{Error, Result};
 
@@ -22,6 +24,9 @@ pub struct CameraModel {
     /// depth as stored. No dataset's published calibration has one, so only a camera file sets
     /// it.
     pub depth_distortion: Option<[f64; 2]>,
+    /// The colour lens's vignetting `[v1, v2]` ([`Vignetting`]); `None` = colour as stored.
+    /// Only a camera file sets it.
+    pub vignetting: Option<[f64; 2]>,
 }
 
 /// The TOML camera file (`camera.toml`) for TUM-layout folders:
@@ -35,6 +40,7 @@ pub struct CameraModel {
 /// depth_scale = 1000.0            # depth PNG units per metre
 /// distortion = [0.0, 0.0, 0.0, 0.0, 0.0]   # optional: k1 k2 p1 p2 k3
 /// depth_distortion = [0.0, 0.0]            # optional: d1 d2 (DepthCorrection)
+/// vignetting = [0.0, 0.0]                  # optional: v1 v2 (Vignetting)
 /// ```
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -48,6 +54,7 @@ struct CameraFile {
     depth_scale: f32,
     distortion: Option<[f64; 5]>,
     depth_distortion: Option<[f64; 2]>,
+    vignetting: Option<[f64; 2]>,
 }
 
 /// Image sides a camera file may give: 4 px still halves (`resolution = "half"`), and above
@@ -122,29 +129,47 @@ impl CameraModel {
         {
             return Err(bad(0, "distortion coefficients must be finite".into()));
         }
+        let line_of = |key: &str| {
+            text.lines()
+                .position(|l| l.trim_start().starts_with(key))
+                .map_or(0, |i| i + 1)
+        };
         if let Some(d) = f.depth_distortion {
-            DepthCorrection::try_new(intrinsics, d).map_err(|reason| {
-                let line = text
-                    .lines()
-                    .position(|l| l.trim_start().starts_with("depth_distortion"))
-                    .map_or(0, |i| i + 1);
-                bad(line, reason)
-            })?;
+            DepthCorrection::try_new(intrinsics, d)
+                .map_err(|reason| bad(line_of("depth_distortion"), reason))?;
+        }
+        if let Some(v) = f.vignetting {
+            Vignetting::try_new(intrinsics, v)
+                .map_err(|reason| bad(line_of("vignetting"), reason))?;
         }
         Ok(Self {
             intrinsics,
             distortion: f.distortion,
             depth_scale: f.depth_scale,
             depth_distortion: f.depth_distortion,
+            vignetting: f.vignetting,
         })
     }
 
     /// The depth correction this camera's raw depth images need; `None` without one.
+    ///
+    /// # Panics
+    /// If `depth_distortion` was set by hand to coefficients [`DepthCorrection::try_new`]
+    /// refuses (a camera file's are checked when it is read).
     pub fn depth_correction(&self) -> Option<DepthCorrection> {
         self.depth_distortion.map(|d| {
-            DepthCorrection::try_new(self.intrinsics, d)
-                .expect("a camera's depth_distortion is checked when it is read")
+            DepthCorrection::try_new(self.intrinsics, d).expect("checked depth_distortion")
         })
+    }
+
+    /// The vignetting this camera's raw colour images need removed; `None` without one.
+    ///
+    /// # Panics
+    /// If `vignetting` was set by hand to coefficients [`Vignetting::try_new`] refuses (a
+    /// camera file's are checked when it is read).
+    pub fn vignetting_correction(&self) -> Option<Vignetting> {
+        self.vignetting
+            .map(|v| Vignetting::try_new(self.intrinsics, v).expect("checked vignetting"))
     }
 
     /// Where the raw (distorted) image is sampled for each undistorted pixel, row-major.
@@ -167,93 +192,6 @@ impl CameraModel {
             })
             .collect();
         Some(map)
-    }
-}
-
-/// Every pixel (u, v) of an image of `k`, row-major, with its normalised coordinates (x, y).
-fn normalised_pixels(k: Intrinsics) -> impl Iterator<Item = (u32, u32, f64, f64)> {
-    (0..k.height).flat_map(move |v| {
-        (0..k.width).map(move |u| {
-            (
-                u,
-                v,
-                (f64::from(u) - f64::from(k.cx)) / f64::from(k.fx),
-                (f64::from(v) - f64::from(k.cy)) / f64::from(k.fy),
-            )
-        })
-    })
-}
-
-/// The factor a depth correction may reach anywhere in the image: beyond a factor of 2 (or
-/// below ½) the coefficients describe no depth sensor, but a typo.
-const DEPTH_FACTOR: std::ops::RangeInclusive<f64> = 0.5..=2.0;
-
-/// A depth sensor's radial depth error, corrected: each depth of the raw image (before any
-/// undistortion) at normalised coordinates (x, y) is multiplied by 1 + d1·r² + d2·r⁴,
-/// r² = x² + y².
-///
-/// Why: structured-light and stereo depth cameras read a flat wall as a shallow bowl, by a few
-/// per cent at the image's edges (Herrera et al., PAMI 2012; Teichman et al., RSS 2013). A
-/// camera that pans then sees the room's geometry bend with it, and an alignment that trusts
-/// the depth turns too little and translates instead. The coefficients are the sensor's own;
-/// docs/tracking.md ("Depth distortion") says how the ones measured for the Bonn sequences were
-/// found and what they change.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DepthCorrection {
-    /// One factor per pixel, row-major.
-    factors: Vec<f32>,
-    width: u32,
-    height: u32,
-}
-
-impl DepthCorrection {
-    /// The correction `[d1, d2]` for images of `intrinsics`.
-    ///
-    /// # Errors
-    /// A reason when a coefficient is not finite or the factor leaves [0.5, 2] somewhere in
-    /// the image.
-    pub fn try_new(
-        intrinsics: Intrinsics,
-        [d1, d2]: [f64; 2],
-    ) -> std::result::Result<Self, String> {
-        if !(d1.is_finite() && d2.is_finite()) {
-            return Err(format!(
-                "depth_distortion = [{d1}, {d2}]: coefficients must be finite"
-            ));
-        }
-        let factors = normalised_pixels(intrinsics)
-            .map(|(u, v, x, y)| {
-                let r2 = x * x + y * y;
-                let factor = 1.0 + r2 * (d1 + r2 * d2);
-                if DEPTH_FACTOR.contains(&factor) {
-                    Ok(factor as f32)
-                } else {
-                    Err(format!(
-                        "depth_distortion = [{d1}, {d2}] scales the depth at pixel ({u}, {v}) by {factor:.3}: a factor must stay in [0.5, 2]"
-                    ))
-                }
-            })
-            .collect::<std::result::Result<_, _>>()?;
-        Ok(Self {
-            factors,
-            width: intrinsics.width,
-            height: intrinsics.height,
-        })
-    }
-
-    /// Corrects a raw depth image of the camera's size in place (0, no depth, stays 0).
-    ///
-    /// # Panics
-    /// If `depth` is not the size the correction was made for.
-    pub fn apply(&self, depth: &mut DepthImage) {
-        assert_eq!(
-            depth.size(),
-            (self.width, self.height),
-            "a depth correction applies to images of its camera's size"
-        );
-        for (d, f) in depth.as_mut_slice().iter_mut().zip(&self.factors) {
-            *d *= f;
-        }
     }
 }
 
@@ -333,7 +271,11 @@ mod tests {
             ),
             (
                 format!("{good}depth_distortion = [3.0, 0.0]\n"),
-                ":8: depth_distortion = [3, 0] scales the depth at pixel (0, 0) by 2.",
+                ":8: depth_distortion = [3, 0] gives the factor 2.",
+            ),
+            (
+                format!("{good}vignetting = [-2.0, 0.0]\n"),
+                ":8: vignetting = [-2, 0] gives the factor -0.276 at pixel (0, 0): it must stay in [0.1, 2]",
             ),
             (
                 format!("{good}depth_distortion = [0.1]\n"),
@@ -401,6 +343,7 @@ mod tests {
             distortion: Some([0.0; 5]),
             depth_scale: 5000.0,
             depth_distortion: None,
+            vignetting: None,
         };
         let map = cam.undistort_map().unwrap();
         assert_eq!(map[20 + 4], [4.0, 1.0]);

@@ -83,6 +83,7 @@ pub(crate) fn read_camera(path: &Path) -> Result<CameraModel> {
             distortion,
             depth_scale: 1.0,
             depth_distortion: None,
+            vignetting: None,
         });
     }
     Err(Error::Parse {

@@ -24,8 +24,8 @@
 //! A camera file overrides the built-in calibration of any kind. Images are used as stored
 //! unless [`OpenOptions::undistort`] is set and the camera has distortion (TUM fr1/fr2, Bonn,
 //! OPENCV COLMAP cameras); then colour is resampled bilinearly and depth by nearest neighbour.
-//! A camera file's `depth_distortion` corrects each raw depth image before that
-//! ([`DepthCorrection`]).
+//! A camera file's `depth_distortion` and `vignetting` correct each raw depth and colour image
+//! before that ([`DepthCorrection`], [`Vignetting`]).
 //!
 //! Ground truth is used as provided: TUM's and Bonn's `groundtruth.txt` (Bonn's, as the
 //! dynamic-SLAM papers evaluate it, without re-registration to the camera), and for NeuMan the
@@ -41,6 +41,7 @@ mod cdr;
 mod colmap;
 mod error;
 mod images;
+mod radial;
 #[cfg(feature = "ros2")]
 mod ros2;
 mod sequence;
@@ -49,9 +50,10 @@ mod trajectory;
 mod tum;
 
 pub use associate::{Association, associate};
-pub use camera::{CameraModel, DepthCorrection};
+pub use camera::CameraModel;
 pub use error::{Error, Result};
 pub use images::{read_depth, read_rgb};
+pub use radial::{DepthCorrection, Vignetting};
 #[cfg(feature = "ros2")]
 pub use ros2::{Ros2Options, Ros2Recording};
 pub use sequence::{DatasetKind, FrameEntry, OpenOptions, Sequence};

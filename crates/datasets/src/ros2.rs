@@ -59,6 +59,8 @@ pub struct Ros2Recording {
     pub camera: CameraModel,
     /// The camera's depth correction (a camera file's `depth_distortion`).
     depth_correction: Option<crate::DepthCorrection>,
+    /// The camera's vignetting (a camera file's `vignetting`).
+    vignetting: Option<crate::Vignetting>,
     /// Whether the colour topic is a `CompressedImage`.
     rgb_compressed: bool,
     /// Paired (colour, depth) messages in time order.
@@ -216,6 +218,7 @@ impl Ros2Recording {
             rgb_topic,
             depth_topic,
             depth_correction: camera.depth_correction(),
+            vignetting: camera.vignetting_correction(),
             camera,
             rgb_compressed,
             unpaired_rgb: rgb.len() - pairs.len(),
@@ -269,7 +272,7 @@ impl FrameSource for Ros2Recording {
     fn frame(&self, index: usize) -> Result<Frame> {
         let (rgb_at, depth_at) = self.frames[index];
         let k = self.camera.intrinsics;
-        let rgb = self.read(&self.rgb_topic, rgb_at, |m| {
+        let mut rgb = self.read(&self.rgb_topic, rgb_at, |m| {
             if self.rgb_compressed {
                 compressed_colour(m, &k)
             } else {
@@ -279,6 +282,9 @@ impl FrameSource for Ros2Recording {
         let mut depth = self.read(&self.depth_topic, depth_at, |m| depth_image(m, &k))?;
         if let Some(c) = &self.depth_correction {
             c.apply(&mut depth);
+        }
+        if let Some(v) = &self.vignetting {
+            v.apply(&mut rgb);
         }
         Frame::try_new(rgb_at.stamp_s, rgb, depth, k).map_err(|e| bad(&self.path, e.to_string()))
     }
@@ -426,6 +432,7 @@ fn camera_info(message: &[u8]) -> std::result::Result<CameraModel, String> {
         distortion,
         depth_scale: 1000.0,
         depth_distortion: None,
+        vignetting: None,
     })
 }
 

@@ -88,7 +88,8 @@ pub struct Sequence {
     /// Reference human root trajectory (NeuMan `humans.txt`), when present.
     pub human_reference: Option<Trajectory>,
     undistort_map: OnceLock<Option<Vec<[f32; 2]>>>,
-    depth_correction: OnceLock<Option<camera::DepthCorrection>>,
+    depth_correction: OnceLock<Option<crate::DepthCorrection>>,
+    vignetting: OnceLock<Option<crate::Vignetting>>,
 }
 
 fn missing(path: &Path, what: &str) -> Error {
@@ -234,6 +235,7 @@ impl Sequence {
             human_reference: None,
             undistort_map: OnceLock::new(),
             depth_correction: OnceLock::new(),
+            vignetting: OnceLock::new(),
         })
     }
 
@@ -270,6 +272,7 @@ impl Sequence {
             human_reference: optional_trajectory(&root.join("humans.txt"))?,
             undistort_map: OnceLock::new(),
             depth_correction: OnceLock::new(),
+            vignetting: OnceLock::new(),
         })
     }
 
@@ -312,13 +315,19 @@ impl Sequence {
         } else {
             images::load_depth(&e.depth, size, self.camera.depth_scale)?
         };
-        // The correction is a property of the raw sensor image, so it comes before any
+        // The corrections are properties of the raw sensor images, so they come before any
         // undistortion moves the pixels.
         if let Some(c) = self
             .depth_correction
             .get_or_init(|| self.camera.depth_correction())
         {
             c.apply(&mut depth);
+        }
+        if let Some(v) = self
+            .vignetting
+            .get_or_init(|| self.camera.vignetting_correction())
+        {
+            v.apply(&mut rgb);
         }
         if self.undistort
             && let Some(map) = self

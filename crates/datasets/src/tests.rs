@@ -57,12 +57,14 @@ fn a_folder_with_a_camera_file_streams_frames() {
 }
 
 #[test]
-fn a_camera_files_depth_distortion_corrects_each_raw_depth() {
+fn a_camera_files_depth_distortion_and_vignetting_correct_each_raw_image() {
     let dir = make_folder("bowl", 1);
     let camera = std::fs::read_to_string(dir.join("camera.toml")).unwrap();
     std::fs::write(
         dir.join("camera.toml"),
-        format!("{camera}distortion = [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_distortion = [0.1, -0.2]\n"),
+        format!(
+            "{camera}distortion = [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_distortion = [0.1, -0.2]\nvignetting = [-1.0, 0.0]\n"
+        ),
     )
     .unwrap();
     for undistort in [false, true] {
@@ -71,8 +73,8 @@ fn a_camera_files_depth_distortion_corrects_each_raw_depth() {
             ..OpenOptions::default()
         };
         let f = Sequence::open(&dir, &opts).unwrap().frame(0).unwrap();
-        // Pixel (7, 5): x = 0.35, y = 0.25 (fx = fy = 10, cx = 3.5, cy = 2.5), so r² = 0.185 and
-        // the factor is 1 + 0.1·0.185 − 0.2·0.185² = 1.0116545; stored 7000 units = 7 m.
+        // Pixel (7, 5): x = 0.35, y = 0.25 (fx = fy = 10, cx = 3.5, cy = 2.5), so r² = 0.185.
+        // Depth: factor 1 + 0.1·0.185 − 0.2·0.185² = 1.0116545 on the stored 7000 units = 7 m.
         assert!(
             (f.depth.get(7, 5) - 7.0 * 1.011_654_5).abs() < 1e-5,
             "{}",
@@ -85,6 +87,12 @@ fn a_camera_files_depth_distortion_corrects_each_raw_depth() {
             f.depth.get(3, 2)
         );
         assert_eq!(*f.depth.get(0, 0), 0.0, "no depth stays no depth");
+        // Colour at (6, 4), r² = 0.25² + 0.15² = 0.085, is (180, 160, 0) / 255 divided by
+        // V = 1 − 0.085.
+        let c = f.rgb.get(6, 4);
+        assert!((c[0] - 180.0 / 255.0 / 0.915).abs() < 1e-5, "{c:?}");
+        assert!((c[1] - 160.0 / 255.0 / 0.915).abs() < 1e-5, "{c:?}");
+        assert_eq!(c[2], 0.0);
     }
 }
 

@@ -70,6 +70,7 @@ fn model(k: [f32; 4], distortion: Option<[f64; 5]>) -> CameraModel {
         distortion,
         depth_scale: 5000.0,
         depth_distortion: None,
+        vignetting: None,
     }
 }
 

@@ -677,3 +677,46 @@ fn correcting_a_known_depth_distortion_recovers_the_true_depths_ate() {
         "corrected {corrected} m; as is {as_is} m; true depth {truth} m"
     );
 }
+
+/// The demo room seen through a lens that darkens the image towards its edges by up to 30 %
+/// (V = 1 − 0.6·r², as `datasets::Vignetting` models it): the darkening turns with the
+/// panning camera and pulls the photometric alignment; removed with the same coefficient, the
+/// frames track as the unvignetted ones do (colour alone).
+#[test]
+fn removing_a_known_vignetting_recovers_the_unvignetted_ate() {
+    let demo = DemoRoom::along(fast_pan(45));
+    let k = demo.frame(0).unwrap().intrinsics;
+    let lens = datasets::Vignetting::try_new(k, [-0.6, 0.0]).unwrap();
+    // What the lens does: each colour times V. V is read off `apply` on a dim grey image,
+    // which it divides by V without reaching the clip at 1.
+    let mut grey = splat_core::RgbImage::new(k.width, k.height, [0.1; 3]);
+    lens.apply(&mut grey);
+    let darken = |f: &mut splat_core::Frame| {
+        for (c, g) in f.rgb.as_mut_slice().iter_mut().zip(grey.as_slice()) {
+            *c = std::array::from_fn(|ch| c[ch] * 0.1 / g[ch]);
+        }
+    };
+    // Tracked on colour alone: the demo room's depth, exact and everywhere, would hold the
+    // pose by itself, where Bonn's white wall at 3 m holds it little.
+    let colour_alone = || {
+        let mut cfg = no_network();
+        cfg.tracking.weights.lambda_d = 0.0;
+        cfg
+    };
+    let truth = demo_ate(&demo, colour_alone(), &|_| {});
+    let as_is = demo_ate(&demo, colour_alone(), &darken);
+    let corrected = demo_ate(&demo, colour_alone(), &|f| {
+        darken(f);
+        lens.apply(&mut f.rgb);
+    });
+    // Measured: 1.61 cm unvignetted, 7.68 cm vignetted, 1.65 cm corrected (with the depth
+    // term as well, 1.45 / 1.54 / 1.49 cm: the demo room's depth holds the pose by itself).
+    assert!(
+        as_is > truth + 0.003,
+        "the vignetting costs: {as_is} m against {truth} m"
+    );
+    assert!(
+        corrected - truth < 0.25 * (as_is - truth),
+        "corrected {corrected} m; as is {as_is} m; unvignetted {truth} m"
+    );
+}
