@@ -11,7 +11,8 @@ use crate::radial::{DepthCorrection, Vignetting, normalised_pixels};
 
 use crate::{Error, Result};
 
-/// Intrinsics of the raw images, their distortion and the depth PNG scale.
+/// Intrinsics of the raw images, their distortion, the depth PNG scale and the radial sensor
+/// corrections.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CameraModel {
     /// Pinhole intrinsics (also those of the undistorted images).
@@ -113,14 +114,13 @@ impl CameraModel {
         })?;
         let intrinsics = Intrinsics::try_new(f.fx, f.fy, f.cx, f.cy, f.width, f.height)
             .map_err(|e| bad(0, e.to_string()))?;
-        check_ranges(&f).map_err(|(key, reason)| {
-            // The key's own line, for the editor to jump to.
-            let line = text
-                .lines()
+        // A key's own line, for the editor to jump to.
+        let line_of = |key: &str| {
+            text.lines()
                 .position(|l| l.trim_start().starts_with(key))
-                .map_or(0, |i| i + 1);
-            bad(line, reason)
-        })?;
+                .map_or(0, |i| i + 1)
+        };
+        check_ranges(&f).map_err(|(key, reason)| bad(line_of(key), reason))?;
         if !(f.depth_scale > 0.0 && f.depth_scale.is_finite()) {
             return Err(bad(0, format!("depth_scale {} must be > 0", f.depth_scale)));
         }
@@ -129,11 +129,6 @@ impl CameraModel {
         {
             return Err(bad(0, "distortion coefficients must be finite".into()));
         }
-        let line_of = |key: &str| {
-            text.lines()
-                .position(|l| l.trim_start().starts_with(key))
-                .map_or(0, |i| i + 1)
-        };
         if let Some(d) = f.depth_distortion {
             DepthCorrection::try_new(intrinsics, d)
                 .map_err(|reason| bad(line_of("depth_distortion"), reason))?;
