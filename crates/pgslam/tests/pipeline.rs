@@ -615,6 +615,19 @@ fn demo_ate(demo: &DemoRoom, cfg: PipelineConfig, prepare: &dyn Fn(&mut splat_co
         .rmse
 }
 
+/// The check the sensor-model tests share: the fault costs the clean ATE at least 3 mm, and
+/// its correction gives back at least three quarters of that.
+fn assert_corrected(fault: &str, clean: f64, as_is: f64, corrected: f64) {
+    assert!(
+        as_is > clean + 0.003,
+        "the {fault} costs: {as_is} m against {clean} m"
+    );
+    assert!(
+        corrected - clean < 0.25 * (as_is - clean),
+        "{fault}: corrected {corrected} m; as is {as_is} m; without it {clean} m"
+    );
+}
+
 /// The demo room read by a rolling shutter of known readout: rectifying with that readout
 /// (`rolling_shutter_readout_s`) brings the ATE back to nearly what a global shutter gives.
 #[test]
@@ -630,14 +643,7 @@ fn rectifying_a_known_rolling_shutter_recovers_the_global_shutters_ate() {
     let (as_is, rectified) = (run(&sheared, 0.0), run(&sheared, readout));
     // Measured: 1.45 cm with a global shutter, 2.07 cm with the shutter taken as global,
     // 1.52 cm rectified.
-    assert!(
-        as_is > global + 0.003,
-        "the shear costs: {as_is} m against {global} m"
-    );
-    assert!(
-        rectified - global < 0.25 * (as_is - global),
-        "rectified {rectified} m; as is {as_is} m; global shutter {global} m"
-    );
+    assert_corrected("shear", global, as_is, rectified);
 }
 
 /// The demo room seen by a depth sensor that reads flat surfaces as a shallow bowl (each depth
@@ -668,14 +674,7 @@ fn correcting_a_known_depth_distortion_recovers_the_true_depths_ate() {
         bowl.apply(d);
     });
     // Measured: 1.45 cm with the true depth, 6.69 cm distorted, 1.52 cm corrected.
-    assert!(
-        as_is > truth + 0.003,
-        "the bowl costs: {as_is} m against {truth} m"
-    );
-    assert!(
-        corrected - truth < 0.25 * (as_is - truth),
-        "corrected {corrected} m; as is {as_is} m; true depth {truth} m"
-    );
+    assert_corrected("bowl", truth, as_is, corrected);
 }
 
 /// The demo room seen through a lens that darkens the image towards its edges by up to 30 %
@@ -711,12 +710,5 @@ fn removing_a_known_vignetting_recovers_the_unvignetted_ate() {
     });
     // Measured: 1.61 cm unvignetted, 7.68 cm vignetted, 1.65 cm corrected (with the depth
     // term as well, 1.45 / 1.54 / 1.49 cm: the demo room's depth holds the pose by itself).
-    assert!(
-        as_is > truth + 0.003,
-        "the vignetting costs: {as_is} m against {truth} m"
-    );
-    assert!(
-        corrected - truth < 0.25 * (as_is - truth),
-        "corrected {corrected} m; as is {as_is} m; unvignetted {truth} m"
-    );
+    assert_corrected("vignetting", truth, as_is, corrected);
 }
